@@ -1,0 +1,64 @@
+"""The `workbench` command line: a thin layer over the library.
+
+Every subcommand calls one library function and prints its result object. Errors the
+workbench raises on purpose (:class:`~workbench.errors.WorkbenchError`) are printed as one
+line on stderr and exit with status 2; nothing prints a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .errors import ConfigError, WorkbenchError
+
+__all__ = ["main"]
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from .airframe import load_airframe
+    from .inspection import inspect_airframe
+
+    airframe = load_airframe(args.airframe)
+    result = inspect_airframe(airframe, flapping=not args.no_flapping)
+    print(result.to_text())
+    if args.latex is not None:
+        from .latex import write_drift_latex
+
+        path = write_drift_latex(airframe, args.latex)
+        print(f"\nderived f_Pe and f_psi_e written as LaTeX to {path}")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="workbench",
+        description="Design workbench for flight controllers of small unmanned helicopters.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("inspect", help="parameters, hover trim, hover eigenvalues, relative degrees")
+    p.add_argument("airframe", type=Path, help="airframe YAML file (models/*.yaml)")
+    p.add_argument("--latex", type=Path, metavar="FILE", help="write the derived f_Pe, f_psi_e as LaTeX")
+    p.add_argument("--no-flapping", action="store_true", help="hover Jacobian without Eq. (38)")
+    p.set_defaults(func=_cmd_inspect)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit status."""
+    args = _parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except WorkbenchError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # e.g. an output path that cannot be written
+        print(f"error: {ConfigError(str(exc))}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
