@@ -34,29 +34,15 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import numbers
 import re
-import reprlib
 from os import PathLike
-from pathlib import Path
 from typing import Annotated, Any, ClassVar
 
 import numpy as np
-import yaml
-from pydantic import (
-    AfterValidator,
-    BaseModel,
-    BeforeValidator,
-    ConfigDict,
-    Field,
-    PrivateAttr,
-    ValidationError,
-    field_validator,
-    model_validator,
-)
+from pydantic import AfterValidator, BeforeValidator, Field, PrivateAttr, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from workbench.errors import ConfigError
+from .config import Frozen, PositiveReal, Real, found, matrix_shape, read_yaml_file, validate
 
 __all__ = [
     "Airframe",
@@ -76,103 +62,12 @@ MAX_CONDITION_B2 = 1e8
 
 _NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
-_repr = reprlib.Repr()
-_repr.maxstring = 60
-_repr.maxother = 60
-_repr.maxlist = 6
-_repr.maxtuple = 6
-_repr.maxdict = 6
-_repr.maxlevel = 3
-
-
-def _found(value: Any) -> str:
-    """Describe a found value for an error message: its type and a short repr."""
-    if value is None:
-        return "null"
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "NaN"
-        if math.isinf(value):
-            return "infinity" if value > 0 else "-infinity"
-    if isinstance(value, (list, tuple)):
-        return f"{type(value).__name__} {_repr.repr(list(value))}"
-    return f"{type(value).__name__} {_repr.repr(value)}"
-
-
-# --------------------------------------------------------------------------- numbers
-
-
-def _finite_real(value: Any) -> float:
-    """Accept an int or float (not a bool), finite; return it as a float.
-
-    ``-0.0`` is normalised to ``0.0`` so that equal airframes hash equally.
-    """
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise PydanticCustomError(
-            "not_a_number", "expected a finite real number, found {found}", {"found": _found(value)}
-        )
-    try:
-        result = float(value)
-    except (OverflowError, ValueError, TypeError):
-        raise PydanticCustomError(
-            "not_a_number",
-            "expected a finite real number, found {found} (not representable as a float)",
-            {"found": _found(value)},
-        ) from None
-    if not math.isfinite(result):
-        raise PydanticCustomError(
-            "not_finite", "expected a finite real number, found {found}", {"found": _found(result)}
-        )
-    return result + 0.0
-
-
-def _positive(value: float) -> float:
-    if not value > 0.0:
-        raise PydanticCustomError(
-            "not_positive", "expected a positive number (> 0), found {found}", {"found": repr(value)}
-        )
-    return value
-
-
-Real = Annotated[float, BeforeValidator(_finite_real)]
-"""A finite float; ints are accepted, booleans, strings, NaN and infinities are not."""
-
-PositiveReal = Annotated[Real, AfterValidator(_positive)]
-"""A finite float strictly greater than zero."""
-
-
-def _matrix_shape(rows: int, cols: int):
-    """Build a before-validator that checks a ``rows x cols`` nested list shape."""
-
-    def check(value: Any) -> Any:
-        expected = f"expected {rows}x{cols} matrix (a list of {rows} rows of {cols} numbers)"
-        if not isinstance(value, (list, tuple)):
-            raise PydanticCustomError("matrix_shape", expected + ", found {found}", {"found": _found(value)})
-        if not all(isinstance(row, (list, tuple)) for row in value):
-            kinds = [type(row).__name__ for row in value]
-            raise PydanticCustomError(
-                "matrix_shape",
-                expected + ", found {n} rows of types {kinds}",
-                {"n": len(value), "kinds": _repr.repr(kinds)},
-            )
-        lengths = [len(row) for row in value]
-        if len(value) != rows or any(n != cols for n in lengths):
-            raise PydanticCustomError(
-                "matrix_shape",
-                expected + ", found {n} rows of lengths {lengths}",
-                {"n": len(value), "lengths": _repr.repr(lengths)},
-            )
-        return value
-
-    return check
-
-
 def _pair(value: Any) -> Any:
     if not isinstance(value, (list, tuple)) or len(value) != 2:
         raise PydanticCustomError(
             "limit_shape",
             "expected a pair [lower, upper] of numbers in rad, found {found}",
-            {"found": _found(value)},
+            {"found": found(value)},
         )
     return value
 
@@ -188,19 +83,16 @@ def _ordered(value: tuple[float, float]) -> tuple[float, float]:
     return value
 
 
-Matrix3x3 = Annotated[tuple[tuple[Real, ...], ...], BeforeValidator(_matrix_shape(3, 3))]
-Matrix3x4 = Annotated[tuple[tuple[Real, ...], ...], BeforeValidator(_matrix_shape(3, 4))]
+Matrix3x3 = Annotated[tuple[tuple[Real, ...], ...], BeforeValidator(matrix_shape(3, 3))]
+Matrix3x4 = Annotated[tuple[tuple[Real, ...], ...], BeforeValidator(matrix_shape(3, 4))]
 Limit = Annotated[tuple[Real, Real], BeforeValidator(_pair), AfterValidator(_ordered)]
+
 
 
 # --------------------------------------------------------------------------- schema
 
 
-class _Frozen(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-
-class Inertia(_Frozen):
+class Inertia(Frozen):
     """Entries of the approximate inertia matrix of Eq. (5), in kg m^2.
 
     :math:`J = [[J_{xx}, 0, -J_{xz}], [0, J_{yy}, 0], [-J_{xz}, 0, J_{zz}]]` must be
@@ -236,7 +128,7 @@ class Inertia(_Frozen):
         return self
 
 
-class Thrust(_Frozen):
+class Thrust(Frozen):
     """Main-rotor thrust model, :math:`T_m = m (g - Z_w w - Z_{col} \\delta_{col})` (Eq. 8).
 
     :math:`Z_{col}` must be non-zero: the collective command of Eq. (35) divides by it.
@@ -257,7 +149,7 @@ class Thrust(_Frozen):
         return value
 
 
-class Rotor(_Frozen):
+class Rotor(Frozen):
     """Coefficient matrices of the moment model :math:`M_b = J (A \\omega + B u_c)` (Eq. 9).
 
     ``omega_coefficient`` is :math:`A` (3x3, 1/s); ``control_matrix`` is :math:`B`
@@ -295,13 +187,13 @@ class Rotor(_Frozen):
         return value
 
 
-class Flapping(_Frozen):
+class Flapping(Frozen):
     """Flapping (servo-loop) dynamics of Eq. (38)."""
 
     tau_f: PositiveReal = Field(description="main-rotor flapping time constant tau_f in s (Eq. 38)")
 
 
-class ActuatorLimits(_Frozen):
+class ActuatorLimits(Frozen):
     """Saturation bounds ``[lower, upper]`` in rad of the four commands of :math:`u_c`."""
 
     col: Limit = Field(description="collective pitch delta_col bounds [lower, upper] in rad")
@@ -310,7 +202,7 @@ class ActuatorLimits(_Frozen):
     ped: Limit = Field(description="tail-rotor collective delta_ped bounds [lower, upper] in rad")
 
 
-class Airframe(_Frozen):
+class Airframe(Frozen):
     """A validated, frozen airframe of the Jiang, Lin & Song (2019) model, Eqs. (1)-(11).
 
     Build one with :func:`load_airframe` or :func:`airframe_from_dict`. The matrix
@@ -344,7 +236,7 @@ class Airframe(_Frozen):
                 "not_identifier",
                 "expected an identifier matching [A-Za-z_][A-Za-z0-9_]* (used as a C symbol "
                 "prefix), found {found}",
-                {"found": _found(value)},
+                {"found": found(value)},
             )
         return value
 
@@ -353,7 +245,7 @@ class Airframe(_Frozen):
     def _text(cls, value: Any) -> Any:
         if value is not None and not isinstance(value, str):
             raise PydanticCustomError(
-                "not_text", "expected free text (a string), found {found}", {"found": _found(value)}
+                "not_text", "expected free text (a string), found {found}", {"found": found(value)}
             )
         return value
 
@@ -430,131 +322,6 @@ class Airframe(_Frozen):
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-# --------------------------------------------------------------------------- errors
-
-
-def _key_path(loc: tuple[Any, ...]) -> str:
-    """Format a pydantic location as a dotted key path with list indices."""
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        else:
-            out += f".{part}" if out else str(part)
-    return out
-
-
-def _model_at(loc: tuple[Any, ...]) -> type[BaseModel] | None:
-    """The schema model found at key path ``loc`` (``()`` is :class:`Airframe`)."""
-    model: type[BaseModel] = Airframe
-    for part in loc:
-        field = model.model_fields.get(part) if isinstance(part, str) else None
-        if field is None:
-            return None
-        ann = field.annotation
-        candidates = getattr(ann, "__args__", (ann,))
-        nested = [c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)]
-        if not nested:
-            return None
-        model = nested[0]
-    return model
-
-
-def _translate(err: dict[str, Any]) -> tuple[str, str]:
-    """Turn one pydantic error into (key path, message)."""
-    loc = tuple(err.get("loc", ()))
-    kind = err.get("type", "")
-    value = err.get("input")
-    if kind == "missing":
-        model = _model_at(loc[:-1])
-        field = model.model_fields.get(loc[-1]) if model is not None and loc else None
-        what = f": {field.description}" if field is not None and field.description else ""
-        return _key_path(loc), f"missing required key; expected {loc[-1]!r}{what}, found nothing"
-    if kind == "extra_forbidden":
-        model = _model_at(loc[:-1])
-        allowed = ", ".join(model.model_fields) if model is not None else "?"
-        return _key_path(loc), f"unknown key {loc[-1]!r}; expected one of the allowed keys: {allowed}"
-    if kind == "invalid_key":
-        return _key_path(loc[:-1]), f"expected string keys, found key {_found(value)}"
-    if kind in ("model_type", "model_attributes_type", "dict_type"):
-        model = _model_at(loc)
-        keys = f" with keys {', '.join(model.model_fields)}" if model is not None else ""
-        return _key_path(loc), f"expected a mapping{keys}, found {_found(value)}"
-    if kind.startswith(("not_", "matrix_", "limit_", "inertia_", "zero_", "b2_")):
-        return _key_path(loc), err["msg"]
-    return _key_path(loc), f"{err.get('msg', 'invalid value')}; found {_found(value)}"
-
-
-def _config_error(exc: ValidationError, source: str) -> ConfigError:
-    errors = exc.errors(include_url=False)
-    if not errors:  # pragma: no cover - pydantic always reports at least one
-        return ConfigError("invalid airframe", file=source)
-    translated = [_translate(e) for e in errors]
-    key, message = translated[0]
-    rest = translated[1:]
-    if rest:
-        shown = "; ".join(f"{k or '<top level>'}: {m}" for k, m in rest[:4])
-        more = f"; and {len(rest) - 4} more" if len(rest) > 4 else ""
-        message += f" [{len(rest)} more error{'s' if len(rest) > 1 else ''}: {shown}{more}]"
-    if not key:
-        message = "top level: " + message
-    return ConfigError(message, file=source, key=key or None)
-
-
-# --------------------------------------------------------------------------- loading
-
-
-class _StrictLoader(yaml.SafeLoader):
-    """PyYAML's safe loader that rejects duplicate keys in a mapping."""
-
-    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> Any:
-        if isinstance(node, yaml.MappingNode):
-            seen: dict[Any, Any] = {}
-            for key_node, _ in node.value:
-                if key_node.tag == "tag:yaml.org,2002:merge":
-                    continue
-                key = self.construct_object(key_node, deep=True)
-                try:
-                    first = seen.get(key)
-                except TypeError:
-                    break  # unhashable key: let PyYAML report it
-                if first is not None:
-                    raise yaml.constructor.ConstructorError(
-                        "while constructing a mapping",
-                        node.start_mark,
-                        f"found duplicate key {key!r} (first defined at line {first.line + 1})",
-                        key_node.start_mark,
-                    )
-                seen[key] = key_node.start_mark
-        return super().construct_mapping(node, deep=deep)
-
-
-def _parse_yaml(text: str, source: str) -> Any:
-    try:
-        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark or exc.context_mark
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        problem = ": ".join(p for p in (exc.context, exc.problem) if p) or "syntax error"
-        raise ConfigError(f"malformed YAML{where}: {problem}", file=source) from exc
-    except yaml.reader.ReaderError as exc:  # a character YAML does not allow
-        before = text[: exc.position]
-        line = before.count("\n") + 1
-        column = exc.position - (before.rfind("\n") + 1) + 1
-        char = exc.character if isinstance(exc.character, int) else ord(str(exc.character)[:1] or "\0")
-        raise ConfigError(
-            f"malformed YAML at line {line}, column {column}: expected printable text, "
-            f"found character #x{char:04x} ({exc.reason})",
-            file=source,
-        ) from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"malformed YAML: {' '.join(str(exc).split())}", file=source) from exc
-    except RecursionError as exc:
-        raise ConfigError("malformed YAML: nested too deeply", file=source) from exc
-    except (ValueError, TypeError, OverflowError) as exc:  # e.g. a timestamp 2019-02-30
-        raise ConfigError(f"malformed YAML: cannot construct a value: {exc}", file=source) from exc
-
-
 def airframe_from_dict(data: Any, source: str = "<dict>") -> Airframe:
     """Validate a plain mapping (as read from YAML) and return an :class:`Airframe`.
 
@@ -574,18 +341,7 @@ def airframe_from_dict(data: Any, source: str = "<dict>") -> Airframe:
     ConfigError
         If ``data`` is not a mapping or does not match the schema.
     """
-    if not isinstance(data, dict):
-        found = "an empty document" if data is None else _found(data)
-        raise ConfigError(
-            f"top level: expected a mapping with keys {', '.join(Airframe.model_fields)}, found {found}",
-            file=source,
-        )
-    try:
-        airframe = Airframe.model_validate(data)
-    except ValidationError as exc:
-        raise _config_error(exc, source) from exc
-    except RecursionError as exc:
-        raise ConfigError("nested too deeply (cyclic data?)", file=source) from exc
+    airframe = validate(Airframe, data, source)
     airframe._source = source
     return airframe
 
@@ -610,22 +366,5 @@ def load_airframe(path: str | PathLike[str]) -> Airframe:
         content does not match the schema (see :func:`airframe_from_dict`).
     """
     source = str(path)
-    p = Path(path)
-    if p.is_dir():
-        raise ConfigError("expected an airframe YAML file, found a directory", file=source)
-    if not p.exists():
-        raise ConfigError("file not found; expected an existing airframe YAML file", file=source)
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"cannot read file: {exc.strerror or exc}", file=source) from exc
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        bad = raw[exc.start : exc.start + 1].hex()
-        raise ConfigError(
-            f"expected UTF-8 text, found byte 0x{bad} at offset {exc.start} that is not valid UTF-8",
-            file=source,
-        ) from exc
-    data = _parse_yaml(text, source)
+    data = read_yaml_file(path, "an airframe")
     return airframe_from_dict(data, source=source)

@@ -1,0 +1,302 @@
+"""Shared machinery for the workbench's YAML files: validated numbers, error messages, loading.
+
+Every file the workbench reads (airframes, designs, studies) is parsed once, with a safe
+YAML loader that rejects duplicate keys, into a frozen pydantic model with
+``extra="forbid"``. Every failure is one :class:`~workbench.errors.ConfigError` that names
+the file, the dotted key path (with list indices), what was expected and what was found.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import reprlib
+from os import PathLike
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import yaml
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, ValidationError
+from pydantic_core import PydanticCustomError
+
+from .errors import ConfigError
+
+__all__ = [
+    "Frozen",
+    "Real",
+    "PositiveReal",
+    "found",
+    "matrix_shape",
+    "config_error",
+    "parse_yaml",
+    "read_yaml_file",
+    "validate",
+]
+
+_repr = reprlib.Repr()
+_repr.maxstring = 60
+_repr.maxother = 60
+_repr.maxlist = 6
+_repr.maxtuple = 6
+_repr.maxdict = 6
+_repr.maxlevel = 3
+
+
+def found(value: Any) -> str:
+    """Describe a found value for an error message: its type and a short repr."""
+    if value is None:
+        return "null"
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "NaN"
+        if math.isinf(value):
+            return "infinity" if value > 0 else "-infinity"
+    if isinstance(value, (list, tuple)):
+        return f"{type(value).__name__} {_repr.repr(list(value))}"
+    return f"{type(value).__name__} {_repr.repr(value)}"
+
+
+# --------------------------------------------------------------------------- numbers
+
+
+def _finite_real(value: Any) -> float:
+    """Accept an int or float (not a bool), finite; return it as a float.
+
+    ``-0.0`` is normalised to ``0.0`` so that equal airframes hash equally.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise PydanticCustomError(
+            "not_a_number", "expected a finite real number, found {found}", {"found": found(value)}
+        )
+    try:
+        result = float(value)
+    except (OverflowError, ValueError, TypeError):
+        raise PydanticCustomError(
+            "not_a_number",
+            "expected a finite real number, found {found} (not representable as a float)",
+            {"found": found(value)},
+        ) from None
+    if not math.isfinite(result):
+        raise PydanticCustomError(
+            "not_finite", "expected a finite real number, found {found}", {"found": found(result)}
+        )
+    return result + 0.0
+
+
+def _positive(value: float) -> float:
+    if not value > 0.0:
+        raise PydanticCustomError(
+            "not_positive", "expected a positive number (> 0), found {found}", {"found": repr(value)}
+        )
+    return value
+
+
+Real = Annotated[float, BeforeValidator(_finite_real)]
+"""A finite float; ints are accepted, booleans, strings, NaN and infinities are not."""
+
+PositiveReal = Annotated[Real, AfterValidator(_positive)]
+"""A finite float strictly greater than zero."""
+
+
+def matrix_shape(rows: int, cols: int):
+    """Build a before-validator that checks a ``rows x cols`` nested list shape."""
+
+    def check(value: Any) -> Any:
+        expected = f"expected {rows}x{cols} matrix (a list of {rows} rows of {cols} numbers)"
+        if not isinstance(value, (list, tuple)):
+            raise PydanticCustomError("matrix_shape", expected + ", found {found}", {"found": found(value)})
+        if not all(isinstance(row, (list, tuple)) for row in value):
+            kinds = [type(row).__name__ for row in value]
+            raise PydanticCustomError(
+                "matrix_shape",
+                expected + ", found {n} rows of types {kinds}",
+                {"n": len(value), "kinds": _repr.repr(kinds)},
+            )
+        lengths = [len(row) for row in value]
+        if len(value) != rows or any(n != cols for n in lengths):
+            raise PydanticCustomError(
+                "matrix_shape",
+                expected + ", found {n} rows of lengths {lengths}",
+                {"n": len(value), "lengths": _repr.repr(lengths)},
+            )
+        return value
+
+    return check
+
+
+# --------------------------------------------------------------------------- errors
+
+
+def _key_path(loc: tuple[Any, ...]) -> str:
+    """Format a pydantic location as a dotted key path with list indices."""
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += f".{part}" if out else str(part)
+    return out
+
+
+def _model_at(root: type[BaseModel], loc: tuple[Any, ...]) -> type[BaseModel] | None:
+    """The schema model found at key path ``loc`` below ``root`` (``()`` is ``root``)."""
+    model: type[BaseModel] = root
+    for part in loc:
+        field = model.model_fields.get(part) if isinstance(part, str) else None
+        if field is None:
+            return None
+        ann = field.annotation
+        candidates = getattr(ann, "__args__", (ann,))
+        nested = [c for c in candidates if isinstance(c, type) and issubclass(c, BaseModel)]
+        if not nested:
+            return None
+        model = nested[0]
+    return model
+
+
+def _translate(err: dict[str, Any], root: type[BaseModel]) -> tuple[str, str]:
+    """Turn one pydantic error into (key path, message)."""
+    loc = tuple(err.get("loc", ()))
+    kind = err.get("type", "")
+    value = err.get("input")
+    if kind == "missing":
+        model = _model_at(root, loc[:-1])
+        field = model.model_fields.get(loc[-1]) if model is not None and loc else None
+        what = f": {field.description}" if field is not None and field.description else ""
+        return _key_path(loc), f"missing required key; expected {loc[-1]!r}{what}, found nothing"
+    if kind == "extra_forbidden":
+        model = _model_at(root, loc[:-1])
+        allowed = ", ".join(model.model_fields) if model is not None else "?"
+        return _key_path(loc), f"unknown key {loc[-1]!r}; expected one of the allowed keys: {allowed}"
+    if kind == "invalid_key":
+        return _key_path(loc[:-1]), f"expected string keys, found key {found(value)}"
+    if kind in ("model_type", "model_attributes_type", "dict_type"):
+        model = _model_at(root, loc)
+        keys = f" with keys {', '.join(model.model_fields)}" if model is not None else ""
+        return _key_path(loc), f"expected a mapping{keys}, found {found(value)}"
+    if kind.startswith(("not_", "matrix_", "limit_", "inertia_", "zero_", "b2_")):
+        return _key_path(loc), err["msg"]
+    return _key_path(loc), f"{err.get('msg', 'invalid value')}; found {found(value)}"
+
+
+def config_error(exc: ValidationError, source: str, root: type[BaseModel]) -> ConfigError:
+    """Translate pydantic's ValidationError into one-line :class:`ConfigError`.
+
+    The first error leads (file, dotted key path with list indices, expected, found);
+    up to four more follow on the same line.
+    """
+    errors = exc.errors(include_url=False)
+    if not errors:  # pragma: no cover - pydantic always reports at least one
+        return ConfigError("invalid file", file=source)
+    translated = [_translate(e, root) for e in errors]
+    key, message = translated[0]
+    rest = translated[1:]
+    if rest:
+        shown = "; ".join(f"{k or '<top level>'}: {m}" for k, m in rest[:4])
+        more = f"; and {len(rest) - 4} more" if len(rest) > 4 else ""
+        message += f" [{len(rest)} more error{'s' if len(rest) > 1 else ''}: {shown}{more}]"
+    if not key:
+        message = "top level: " + message
+    return ConfigError(message, file=source, key=key or None)
+
+
+# --------------------------------------------------------------------------- loading
+
+
+class StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader that rejects duplicate keys in a mapping."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> Any:
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, Any] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    first = seen.get(key)
+                except TypeError:
+                    break  # unhashable key: let PyYAML report it
+                if first is not None:
+                    raise yaml.constructor.ConstructorError(
+                        "while constructing a mapping",
+                        node.start_mark,
+                        f"found duplicate key {key!r} (first defined at line {first.line + 1})",
+                        key_node.start_mark,
+                    )
+                seen[key] = key_node.start_mark
+        return super().construct_mapping(node, deep=deep)
+
+
+def parse_yaml(text: str, source: str) -> Any:
+    """Parse YAML text (safe loader, duplicate keys rejected); errors give line and column."""
+    try:
+        return yaml.load(text, Loader=StrictLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = ": ".join(p for p in (exc.context, exc.problem) if p) or "syntax error"
+        raise ConfigError(f"malformed YAML{where}: {problem}", file=source) from exc
+    except yaml.reader.ReaderError as exc:  # a character YAML does not allow
+        before = text[: exc.position]
+        line = before.count("\n") + 1
+        column = exc.position - (before.rfind("\n") + 1) + 1
+        char = exc.character if isinstance(exc.character, int) else ord(str(exc.character)[:1] or "\0")
+        raise ConfigError(
+            f"malformed YAML at line {line}, column {column}: expected printable text, "
+            f"found character #x{char:04x} ({exc.reason})",
+            file=source,
+        ) from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"malformed YAML: {' '.join(str(exc).split())}", file=source) from exc
+    except RecursionError as exc:
+        raise ConfigError("malformed YAML: nested too deeply", file=source) from exc
+    except (ValueError, TypeError, OverflowError) as exc:  # e.g. a timestamp 2019-02-30
+        raise ConfigError(f"malformed YAML: cannot construct a value: {exc}", file=source) from exc
+
+
+
+class Frozen(BaseModel):
+    """Base of every file schema: immutable, unknown keys rejected."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+def read_yaml_file(path: str | PathLike[str], what: str) -> Any:
+    """Read and parse a YAML file; ``what`` names the kind of file in messages."""
+    source = str(path)
+    p = Path(path)
+    if p.is_dir():
+        raise ConfigError(f"expected {what} YAML file, found a directory", file=source)
+    if not p.exists():
+        raise ConfigError(f"file not found; expected an existing {what} YAML file", file=source)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"cannot read file: {exc.strerror or exc}", file=source) from exc
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        bad = raw[exc.start : exc.start + 1].hex()
+        raise ConfigError(
+            f"expected UTF-8 text, found byte 0x{bad} at offset {exc.start} that is not valid UTF-8",
+            file=source,
+        ) from exc
+    return parse_yaml(text, source)
+
+
+def validate(root: type[BaseModel], data: Any, source: str) -> Any:
+    """Validate a parsed mapping against ``root``; every failure is one ConfigError."""
+    if not isinstance(data, dict):
+        what = "an empty document" if data is None else found(data)
+        raise ConfigError(
+            f"top level: expected a mapping with keys {', '.join(root.model_fields)}, found {what}",
+            file=source,
+        )
+    try:
+        return root.model_validate(data)
+    except ValidationError as exc:
+        raise config_error(exc, source, root) from exc
+    except RecursionError as exc:
+        raise ConfigError("nested too deeply (cyclic data?)", file=source) from exc
