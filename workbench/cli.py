@@ -32,6 +32,15 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from .designs import load_design
+    from .verify import verify
+
+    result = verify(load_design(args.design))
+    print(result.to_json() if args.json else result.to_text())
+    return 0 if result.passed else 1
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="workbench",
@@ -44,6 +53,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--latex", type=Path, metavar="FILE", help="write the derived f_Pe, f_psi_e as LaTeX")
     p.add_argument("--no-flapping", action="store_true", help="hover Jacobian without Eq. (38)")
     p.set_defaults(func=_cmd_inspect)
+
+    p = sub.add_parser("verify", help="numerical checks of a design (exit 0 all pass, 1 a check fails, 2 bad input)")
+    p.add_argument("design", type=Path, help="design YAML file (designs/**.yaml)")
+    p.add_argument("--json", action="store_true", help="print the checks as JSON")
+    p.set_defaults(func=_cmd_verify)
     return parser
 
 

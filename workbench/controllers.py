@@ -1,0 +1,117 @@
+"""The controller object: one discrete-time CasADi Function per design.
+
+    step(state, meas, ref) -> (u_c, state_next, aux, status)
+
+* ``state``: the controller's own states: the dynamic extension ``T_m``, ``T_m'``
+  (Sec. 2.1, T_m'' is the law's fourth transition input), a ``started`` flag (0 before
+  the first sample), then the position and yaw laws' states (ISM integrals, integrated
+  sliding input, previous s, or the BSDO observer states).
+* ``meas``: the measured plant state [P, V, Theta, omega] (12; flapping states are not
+  measured, Assumption 2 is full state feedback of the rigid body).
+* ``ref``: the reference vector (18) of :mod:`workbench.linearization`.
+* ``u_c``: [col, lon, lat, ped], clipped to the airframe's actuator limits if it has any.
+* ``aux``: e_P (12), e_psi (2), s_P, s_psi (the sliding variables, if any), u_P (3), u_psi.
+* ``status``: 0 when the law is defined; 1 when T_m <= T_MIN_FRACTION m g (the decoupling
+  map, Eq. 33, divides by T_m); 2 when |cos phi| or |cos theta| < COS_MIN (Eqs. 7, 34).
+
+The simulator, the verifier and the C generator all use this one Function. The law is
+time invariant: time enters only through ``ref``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from .ism import ErrorLaw
+from .linearization import REF_SIZE, FeedbackLinearization
+
+__all__ = ["Controller", "T_MIN_FRACTION", "COS_MIN", "STATUS_OK", "STATUS_THRUST", "STATUS_ATTITUDE"]
+
+T_MIN_FRACTION = 0.05
+COS_MIN = 1e-3
+STATUS_OK, STATUS_THRUST, STATUS_ATTITUDE = 0, 1, 2
+N_MEAS = 12
+
+
+@dataclass(frozen=True)
+class Controller:
+    """A design turned into its discrete-time control law (see module docstring)."""
+
+    name: str
+    linearization: FeedbackLinearization
+    position_law: ErrorLaw
+    yaw_law: ErrorLaw
+    sample_time: float
+    actuator_lower: np.ndarray | None = field(default=None, compare=False)
+    actuator_upper: np.ndarray | None = field(default=None, compare=False)
+
+    # ------------------------------------------------------------------ layout
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return ("T_m", "T_m_dot", "started") + tuple(self.position_law.state_names) + tuple(
+            self.yaw_law.state_names
+        )
+
+    @property
+    def n_state(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def aux_names(self) -> tuple[str, ...]:
+        names = [f"e_P{k + 1}{a}" for k in range(4) for a in "xyz"] + ["e_psi1", "e_psi2"]
+        names += [f"s_P[{i}]" for i in range(self.position_law.n_sliding)]
+        names += [f"s_psi[{i}]" for i in range(self.yaw_law.n_sliding)]
+        names += ["u_P[x]", "u_P[y]", "u_P[z]", "u_psi"]
+        return tuple(names)
+
+    def initial_state(self) -> np.ndarray:
+        """Hover: T_m = m g, T_m' = 0, not started, law states zero (NOTES.md)."""
+        af = self.linearization.model.airframe
+        return np.concatenate(
+            [[af.mass * af.gravity, 0.0, 0.0], self.position_law.initial_state(), self.yaw_law.initial_state()]
+        )
+
+    # ------------------------------------------------------------------ the Function
+    @cached_property
+    def step(self) -> ca.Function:
+        """The control law, one sample: (state, meas, ref) -> (u_c, state_next, aux, status)."""
+        lin = self.linearization
+        af = lin.model.airframe
+        Ts = self.sample_time
+        state = ca.SX.sym("state", self.n_state)
+        meas = ca.SX.sym("meas", N_MEAS)
+        ref = ca.SX.sym("ref", REF_SIZE)
+        T, Td, started = state[0], state[1], state[2]
+        first = 1 - started
+        nP = len(self.position_law.state_names)
+        sP, sY = state[3 : 3 + nP], state[3 + nP :]
+
+        xi = ca.vertcat(meas, T, Td)
+        e_P, e_psi = lin.error_coordinates(xi, ref)
+        f_P, f_psi = lin.drift(xi, ref)
+        nu_P, sP_next, s_P = self.position_law.expressions(sP, e_P, first, Ts)
+        nu_psi, sY_next, s_psi = self.yaw_law.expressions(sY, e_psi, first, Ts)
+        u_P = -f_P + nu_P
+        u_psi = -f_psi + nu_psi
+        v = lin.transition_inputs(xi, u_P, u_psi)
+        u_c = lin.commands_from_transition(meas, T, v)
+        if self.actuator_lower is not None:
+            u_c = ca.fmin(ca.fmax(u_c, ca.DM(self.actuator_lower)), ca.DM(self.actuator_upper))
+        Tdd = v[3]
+        state_next = ca.vertcat(T + Ts * Td + 0.5 * Ts**2 * Tdd, Td + Ts * Tdd, 1, sP_next, sY_next)
+        aux = ca.vertcat(e_P, e_psi, s_P, s_psi, u_P, u_psi)
+        t_min = T_MIN_FRACTION * af.mass * af.gravity
+        cos_ok = ca.logic_and(ca.fabs(ca.cos(meas[6])) > COS_MIN, ca.fabs(ca.cos(meas[7])) > COS_MIN)
+        status = ca.if_else(T <= t_min, STATUS_THRUST, ca.if_else(cos_ok, STATUS_OK, STATUS_ATTITUDE))
+        return ca.Function(
+            f"{self.name}_step",
+            [state, meas, ref],
+            [u_c, state_next, aux, status],
+            ["state", "meas", "ref"],
+            ["u_c", "state_next", "aux", "status"],
+            {"cse": True},
+        )

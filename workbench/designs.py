@@ -1,0 +1,382 @@
+"""Controller designs: the design file schema, and the Design built from it.
+
+A design file (``designs/**.yaml``) names an airframe, a sample time, and for each error
+subsystem (position, Eq. 29; yaw, Eq. 30) either
+
+* a ``nominal`` gain synthesis (``pole_placement``, ``lqr``, ``hinf`` or an explicit
+  ``gain``) with an optional ``ism`` (manifold ``projection`` | ``output`` | a matrix, and a
+  sliding law ``second_order`` (Eq. 23) or ``boundary_layer`` (Sec. 4.1.5)), or
+* ``backstepping`` gains, with the disturbance ``observer`` of Sec. 4.1.6 (BSDO).
+
+Per-axis numbers (poles, weights, gains of length r, the chain length) are applied to
+every axis of the chain (the position system is three identical axes, Eq. 29).
+
+:func:`load_design` reads a file and returns a :class:`Design`: the synthesised gains,
+the manifolds, the laws, and the :class:`~workbench.controllers.Controller`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from os import PathLike
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BeforeValidator, Field, field_validator, model_validator
+from pydantic_core import PydanticCustomError
+
+from .airframe import Airframe, load_airframe
+from .bsdo import BacksteppingObserverLaw
+from .config import Frozen, PositiveReal, Real, found, read_yaml_file, validate
+from .controllers import Controller
+from .error_systems import ErrorSystem, ErrorSystems, error_systems
+from .errors import ConfigError, DesignError, SynthesisError
+from .ism import (
+    BoundaryLayerLaw,
+    ErrorLaw,
+    IsmLaw,
+    NominalLaw,
+    SecondOrderLaw,
+    check_gb,
+    output_manifold,
+    projection_manifold,
+)
+from .linearization import FeedbackLinearization
+from .model import HeliModel
+from .synthesis import GainResult, hinf_state_feedback, lqr_lmi, lqr_riccati, place_poles
+
+__all__ = [
+    "DesignSpec",
+    "Design",
+    "ChannelDesign",
+    "load_design",
+    "design_from_spec",
+    "NOMINAL_METHODS",
+    "MANIFOLDS",
+    "SLIDING_LAWS",
+]
+
+NOMINAL_METHODS = ("pole_placement", "lqr", "hinf", "gain")
+MANIFOLDS = ("projection", "output", "matrix")
+SLIDING_LAWS = ("second_order", "boundary_layer")
+
+Vector = list[Real]
+
+
+# ----------------------------------------------------------------------------- schema
+class PolePlacementSpec(Frozen):
+    """Pole placement (Sec. 4.1.1): closed-loop poles per axis (length r) or all n."""
+
+    method: Literal["pole_placement"]
+    poles: Vector = Field(description="desired closed-loop poles, 1/s")
+
+
+class LqrSpec(Frozen):
+    """LQR: min int e' Q e + u' R u; Q diagonal per chain level (length r) or n x n."""
+
+    method: Literal["lqr"]
+    Q: Vector | list[Vector] = Field(description="state weight: r diagonal entries per axis, or n x n")
+    R: Real | list[Vector] = Field(default=1.0, description="input weight: scalar or m x m")
+    solver: Literal["riccati", "lmi"] = "riccati"
+
+
+class HinfSpec(Frozen):
+    """H-infinity state feedback by LMI (Sec. 4.1.4; NOTES.md): z = [Q e; sqrt(R) u]."""
+
+    method: Literal["hinf"]
+    Q: Vector = Field(description="output weight on e, r diagonal entries per axis (state weight Q^2)")
+    R: PositiveReal = Field(default=1.0, description="input weight (z contains sqrt(R) u)")
+    gamma: PositiveReal | Literal["min"] = Field(description="fixed gamma, or 'min' for minimum gamma")
+    disturbance: Literal["unmatched", "all"] = Field(
+        default="unmatched", description="which columns of B_d the disturbance w enters"
+    )
+
+
+class GainSpec(Frozen):
+    """An explicit gain u = K e: one row of r entries per axis, or the full m x n matrix."""
+
+    method: Literal["gain"]
+    K: Vector | list[Vector]
+
+
+NominalSpec = Annotated[PolePlacementSpec | LqrSpec | HinfSpec | GainSpec, Field(discriminator="method")]
+
+
+class SecondOrderSpec(Frozen):
+    """Eq. (23): alpha, beta > 0 (one value, or one per sliding variable)."""
+
+    type: Literal["second_order"]
+    alpha: PositiveReal | list[PositiveReal]
+    beta: PositiveReal | list[PositiveReal]
+
+
+class BoundaryLayerSpec(Frozen):
+    """Sec. 4.1.5: rho > 0, epsilon > 0."""
+
+    type: Literal["boundary_layer"]
+    rho: PositiveReal
+    epsilon: PositiveReal
+
+
+SlidingLawSpec = Annotated[SecondOrderSpec | BoundaryLayerSpec, Field(discriminator="type")]
+
+
+class MatrixManifold(Frozen):
+    matrix: list[Vector] = Field(description="explicit G, m x n")
+
+
+def _manifold(value: Any) -> Any:
+    if value in ("projection", "output") or (isinstance(value, dict) and set(value) == {"matrix"}):
+        return value
+    raise PydanticCustomError(
+        "not_manifold",
+        "expected one of 'projection' (G = B^T), 'output' (G = C (A+BK)^-1, Eq. 27) or "
+        "a mapping with key matrix, found {found}",
+        {"found": found(value)},
+    )
+
+
+class IsmSpec(Frozen):
+    """Integral sliding mode on top of the nominal gain (Eqs. 20-23, 27)."""
+
+    manifold: Annotated[Literal["projection", "output"] | MatrixManifold, BeforeValidator(_manifold)] = Field(
+        description="projection (G = B^T), output (G = C (A+BK)^-1, Eq. 27), or {matrix: G}"
+    )
+    law: SlidingLawSpec
+    disturbance_rate_bound: Real = Field(
+        default=0.0, ge=0.0, description="C_d of Assumption 3 (bound on ||d'||) for Theorem 1"
+    )
+
+
+class BacksteppingSpec(Frozen):
+    """Backstepping gains k_1..k_r (Sec. 4.1.6)."""
+
+    gains: list[PositiveReal]
+
+
+class ChannelSpec(Frozen):
+    """One error subsystem: a nominal gain (optionally with ISM), or backstepping."""
+
+    nominal: NominalSpec | None = None
+    ism: IsmSpec | None = None
+    backstepping: BacksteppingSpec | None = None
+
+    @model_validator(mode="after")
+    def _one_kind(self):
+        if self.backstepping is not None and (self.nominal is not None or self.ism is not None):
+            raise ValueError("expected either backstepping or nominal (with optional ism), found both")
+        if self.backstepping is None and self.nominal is None:
+            raise ValueError("expected a 'nominal' gain or 'backstepping', found neither")
+        return self
+
+
+class ObserverSpec(Frozen):
+    """Disturbance observers of BSDO: Delta_hat = k_f / (s + k_f) (...) (Sec. 4.1.6)."""
+
+    k_f: PositiveReal
+
+
+class DesignSpec(Frozen):
+    """A controller design file."""
+
+    name: str = Field(description="identifier [A-Za-z_][A-Za-z0-9_]* (used as C prefix)")
+    description: str | None = None
+    airframe: str = Field(description="airframe YAML, relative to this file")
+    sample_time: PositiveReal = Field(description="controller sample time Ts, s")
+    position: ChannelSpec
+    yaw: ChannelSpec
+    observer: ObserverSpec | None = None
+
+    @field_validator("name")
+    @classmethod
+    def _identifier(cls, v: str) -> str:
+        import re
+
+        if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", v) is None:
+            raise ValueError(f"expected an identifier [A-Za-z_][A-Za-z0-9_]*, found {v!r}")
+        return v
+
+    @model_validator(mode="after")
+    def _observer_when_backstepping(self):
+        uses = self.position.backstepping is not None or self.yaw.backstepping is not None
+        if uses and self.observer is None:
+            raise ValueError("backstepping needs an 'observer' section with k_f (Sec. 4.1.6)")
+        return self
+
+
+# ----------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class ChannelDesign:
+    """The designed law of one error subsystem."""
+
+    system: ErrorSystem
+    kind: Literal["nominal", "ism", "backstepping"]
+    law: ErrorLaw
+    K: np.ndarray | None = None
+    gain: GainResult | None = None
+    G: np.ndarray | None = None
+    manifold: str | None = None
+    sliding_law: SecondOrderLaw | BoundaryLayerLaw | None = None
+    disturbance_rate_bound: float = 0.0
+    synthesis_spec: Any = None
+
+
+@dataclass(frozen=True)
+class Design:
+    """A design built from its file: gains, manifolds, laws, and the controller."""
+
+    spec: DesignSpec
+    airframe: Airframe
+    systems: ErrorSystems
+    linearization: FeedbackLinearization
+    position: ChannelDesign
+    yaw: ChannelDesign
+    source: str | None = None
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def sample_time(self) -> float:
+        return self.spec.sample_time
+
+    @cached_property
+    def controller(self) -> Controller:
+        """The one discrete-time controller Function of this design."""
+        return Controller(
+            name=self.name,
+            linearization=self.linearization,
+            position_law=self.position.law,
+            yaw_law=self.yaw.law,
+            sample_time=self.sample_time,
+            actuator_lower=self.airframe.actuator_lower,
+            actuator_upper=self.airframe.actuator_upper,
+        )
+
+
+# ----------------------------------------------------------------------------- building
+def _per_axis(values, sys: ErrorSystem, what: str, key: str, source: str) -> np.ndarray:
+    """Expand r per-axis values to n (repeat for every axis), or accept n values."""
+    v = np.asarray(values, dtype=float)
+    r = sys.n // sys.m
+    if v.ndim == 1 and v.size == r:
+        return np.kron(v, np.ones(sys.m)) if what == "poles" else np.kron(np.diag(v), np.eye(sys.m))
+    if what == "poles" and v.ndim == 1 and v.size == sys.n:
+        return v
+    if what != "poles" and v.shape == (sys.n, sys.n):
+        return v
+    expected = f"{r} values (one per chain level, applied to every axis)" + (
+        f" or {sys.n}" if what == "poles" else f" or an {sys.n}x{sys.n} matrix"
+    )
+    raise ConfigError(f"expected {expected}, found shape {v.shape}", file=source, key=key)
+
+
+def _gain_matrix(K, sys: ErrorSystem, key: str, source: str) -> np.ndarray:
+    K = np.asarray(K, dtype=float)
+    r = sys.n // sys.m
+    if K.ndim == 1 and K.size == r:
+        return np.kron(K.reshape(1, r), np.eye(sys.m))
+    if K.shape == (sys.m, sys.n):
+        return K
+    raise ConfigError(
+        f"expected {r} gains per axis or an {sys.m}x{sys.n} matrix, found shape {K.shape}",
+        file=source, key=key,
+    )
+
+
+def _synthesise(spec, sys: ErrorSystem, key: str, source: str) -> tuple[np.ndarray, GainResult | None]:
+    if isinstance(spec, PolePlacementSpec):
+        res = place_poles(sys.A, sys.B, _per_axis(spec.poles, sys, "poles", f"{key}.poles", source))
+    elif isinstance(spec, LqrSpec):
+        Q = _per_axis(spec.Q, sys, "Q", f"{key}.Q", source)
+        R = np.atleast_2d(np.asarray(spec.R, dtype=float))
+        R = R[0, 0] * np.eye(sys.m) if R.size == 1 else R
+        if R.shape != (sys.m, sys.m):
+            raise ConfigError(f"expected a scalar or {sys.m}x{sys.m} R, found shape {R.shape}", file=source, key=f"{key}.R")
+        res = (lqr_riccati if spec.solver == "riccati" else lqr_lmi)(sys.A, sys.B, Q, R)
+    elif isinstance(spec, HinfSpec):
+        Qw = _per_axis(spec.Q, sys, "Q", f"{key}.Q", source)
+        cols = ~sys.matched_columns if spec.disturbance == "unmatched" else np.ones(sys.Bd.shape[1], bool)
+        if not np.any(cols):
+            raise ConfigError("this subsystem has no unmatched disturbance; use disturbance: all", file=source, key=f"{key}.disturbance")
+        Bw = sys.Bd[:, cols]
+        Cz = np.vstack([Qw, np.zeros((sys.m, sys.n))])
+        Dz = np.vstack([np.zeros((sys.n, sys.m)), np.sqrt(spec.R) * np.eye(sys.m)])
+        res = hinf_state_feedback(sys.A, sys.B, Bw, Cz, Dz, gamma=None if spec.gamma == "min" else spec.gamma)
+    else:
+        return _gain_matrix(spec.K, sys, f"{key}.K", source), None
+    return np.asarray(res.K), res
+
+
+def _channel(spec: ChannelSpec, sys: ErrorSystem, observer: ObserverSpec | None, key: str, source: str, prefix: str) -> ChannelDesign:
+    if spec.backstepping is not None:
+        law = BacksteppingObserverLaw(sys, tuple(spec.backstepping.gains), observer.k_f, prefix=prefix)
+        return ChannelDesign(system=sys, kind="backstepping", law=law)
+    try:
+        K, gain = _synthesise(spec.nominal, sys, f"{key}.nominal", source)
+    except (DesignError, SynthesisError) as exc:
+        raise type(exc)(f"{source}: {key}.nominal: {exc}") from exc
+    if spec.ism is None:
+        return ChannelDesign(system=sys, kind="nominal", law=NominalLaw(sys, K), K=K, gain=gain, synthesis_spec=spec.nominal)
+    ism = spec.ism
+    if ism.manifold == "projection":
+        G, manifold = projection_manifold(sys), "projection"
+    elif ism.manifold == "output":
+        G, manifold = output_manifold(sys, K), "output"
+    else:
+        G, manifold = np.asarray(ism.manifold.matrix, dtype=float), "matrix"
+        if G.shape != (sys.m, sys.n):
+            raise ConfigError(f"expected a {sys.m}x{sys.n} matrix G, found shape {G.shape}", file=source, key=f"{key}.ism.manifold.matrix")
+    check_gb(G, sys, label=f"G of {key}")
+    lspec = ism.law
+    if isinstance(lspec, SecondOrderSpec):
+        alpha = np.broadcast_to(np.asarray(lspec.alpha, float), (sys.m,)) if np.ndim(lspec.alpha) == 0 or len(lspec.alpha) in (1, sys.m) else None
+        beta = np.broadcast_to(np.asarray(lspec.beta, float), (sys.m,)) if np.ndim(lspec.beta) == 0 or len(lspec.beta) in (1, sys.m) else None
+        if alpha is None or beta is None:
+            raise ConfigError(f"expected alpha and beta as one value or {sys.m} values", file=source, key=f"{key}.ism.law")
+        law = SecondOrderLaw(tuple(alpha), tuple(beta))
+    else:
+        law = BoundaryLayerLaw(lspec.rho, lspec.epsilon)
+    return ChannelDesign(
+        system=sys, kind="ism", law=IsmLaw(sys, K, G, law, prefix=prefix), K=K, gain=gain, G=G,
+        manifold=manifold, sliding_law=law, disturbance_rate_bound=ism.disturbance_rate_bound,
+        synthesis_spec=spec.nominal,
+    )
+
+
+def design_from_spec(spec: DesignSpec, airframe: Airframe, *, source: str = "<design>") -> Design:
+    """Build a :class:`Design`: linearization, error systems, gains, manifolds, laws."""
+    lin = FeedbackLinearization(HeliModel(airframe, flapping=False))
+    systems = error_systems(lin)
+    position = _channel(spec.position, systems.position, spec.observer, "position", source, "P_")
+    yaw = _channel(spec.yaw, systems.yaw, spec.observer, "yaw", source, "psi_")
+    return Design(spec=spec, airframe=airframe, systems=systems, linearization=lin, position=position, yaw=yaw, source=source)
+
+
+def load_spec(path: str | PathLike[str]) -> DesignSpec:
+    """Read and validate a design file (no synthesis)."""
+    return validate(DesignSpec, read_yaml_file(path, "a design"), str(path))
+
+
+def load_design(path: str | PathLike[str], *, airframe: Airframe | None = None) -> Design:
+    """Read a design file and build the design.
+
+    Parameters
+    ----------
+    path : path
+        Design YAML.
+    airframe : Airframe, optional
+        Use this airframe instead of the file's ``airframe`` (e.g. a perturbed one).
+    """
+    source = str(path)
+    spec = load_spec(path)
+    if airframe is None:
+        af_path = (Path(path).parent / spec.airframe)
+        try:
+            airframe = load_airframe(af_path)
+        except ConfigError as exc:
+            raise ConfigError(f"airframe {spec.airframe!r} could not be loaded: {exc}", file=source, key="airframe") from exc
+    return design_from_spec(spec, airframe, source=source)
