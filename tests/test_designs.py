@@ -1,0 +1,318 @@
+"""Designs (Sec. 3 and 4.1): error systems, gains from the design files, manifolds, laws,
+the controller Function and `workbench verify`. Each test names its source."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from tests.conftest import ROOT
+from workbench.cli import main
+from workbench.controllers import STATUS_ATTITUDE, STATUS_OK, STATUS_THRUST
+from workbench.designs import load_design
+from workbench.errors import ConfigError, DesignError, SynthesisError
+from workbench.ism import theorem2_residual
+from workbench.verify import verify
+
+DESIGNS = ROOT / "designs" / "jiang2019"
+PAPER_DESIGNS = ["pp", "pp_ism", "pp_output_ism", "hinf_ism", "first_order_output_ism", "bsdo"]
+
+
+@pytest.fixture(scope="module")
+def designs():
+    return {p.stem: load_design(p) for p in sorted(DESIGNS.glob("*.yaml")) if p.stem != "study"}
+
+
+def _write(tmp_path: Path, body: str, name: str = "d.yaml") -> Path:
+    p = tmp_path / name
+    airframe = (ROOT / "models" / "jiang2019.yaml").as_posix()
+    p.write_text(body.replace("AIRFRAME", airframe))
+    return p
+
+
+BASE = """name: t
+airframe: AIRFRAME
+sample_time: 0.001
+position:
+{position}
+yaw:
+{yaw}
+"""
+PP_POS = "  nominal: {method: pole_placement, poles: [-1, -4, -15, -30]}"
+PP_YAW = "  nominal: {method: pole_placement, poles: [-15, -30]}"
+
+
+# ------------------------------------------------------------------------- error systems
+def test_error_systems_match_eq29_eq30(designs):
+    """Eqs. (29)-(30): A_Pe, B_Pe, B_Pd, C_Pe and A_psi, B_psi = B_psi_d, C_psi as printed."""
+    es = designs["pp"].systems
+    Z, I = np.zeros((3, 3)), np.eye(3)
+    A = np.block([[Z, I, Z, Z], [Z, Z, I, Z], [Z, Z, Z, I], [Z, Z, Z, Z]])
+    np.testing.assert_array_equal(es.position.A, A)
+    np.testing.assert_array_equal(es.position.B, np.vstack([Z, Z, Z, I]))
+    np.testing.assert_array_equal(es.position.Bd, np.block([[Z, Z], [I, Z], [Z, Z], [Z, I]]))
+    np.testing.assert_array_equal(es.position.C, np.hstack([I, Z, Z, Z]))
+    np.testing.assert_array_equal(es.yaw.A, [[0, 1], [0, 0]])
+    np.testing.assert_array_equal(es.yaw.B, [[0], [1]])
+    np.testing.assert_array_equal(es.yaw.Bd, [[0], [1]])
+    # Remark 1: Delta_F unmatched, M_p and M_psi matched
+    assert list(es.position.matched_columns) == [False] * 3 + [True] * 3
+    assert es.position.ss.ninputs == 9 and es.position.ss.noutputs == 3
+
+
+# ------------------------------------------------------------------------- gains
+def test_pole_placement_design_reproduces_printed_gains(designs):
+    """Sec. 4.1.1: K_Pe = -[1800 I, 2430 I, 679 I, 50 I], K_psi_e = -[450, 45]."""
+    d = designs["pp"]
+    K_P = -np.kron([1800, 2430, 679, 50], np.eye(3))
+    np.testing.assert_allclose(d.position.K, K_P, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(d.yaw.K, [[-450, -45]], rtol=1e-6)
+
+
+def test_hinf_design_reproduces_printed_gain(designs):
+    """Sec. 4.1.4 with NOTES.md misprint 7 (applied negated): [865, 1576.4, 654.5, 50.1]
+    to 0.5 %, through the LMI of the design file (gamma = 91.124)."""
+    d = designs["hinf_ism"]
+    printed = np.array([865, 1576.4, 654.5, 50.1])
+    K = d.position.K
+    for axis in range(3):
+        got = -K[axis, axis::3]
+        np.testing.assert_allclose(got, printed, rtol=5e-3)
+    assert d.position.gain.method == "hinf_lmi"
+    assert d.position.gain.achieved_hinf_norm <= 91.124 * 1.01
+
+
+def test_min_gamma_design_reaches_optimal_gamma(tmp_path):
+    """NOTES.md: the optimal gamma of the Sec. 4.1.4 problem is about 85.6."""
+    pos = "  nominal: {method: hinf, Q: [100, 100, 50, 30], R: 1, gamma: min}"
+    d = load_design(_write(tmp_path, BASE.format(position=pos, yaw=PP_YAW)))
+    assert d.position.gain.info["gamma_min"] == pytest.approx(85.6, rel=0.01)
+
+
+def test_lqr_design_is_riccati_solution(designs):
+    """LQR: the design's K satisfies the Riccati equation A'P + PA - PBR^-1B'P + Q = 0."""
+    d = designs["lqr_output_ism"]
+    assert d.position.gain.method == "lqr_riccati"
+    P = np.asarray(d.position.gain.info["P"])
+    sys = d.position.system
+    Q = np.kron(np.diag([1e4, 1e4, 2.5e3, 900]), np.eye(3))
+    res = sys.A.T @ P + P @ sys.A - P @ sys.B @ sys.B.T @ P + Q
+    assert np.max(np.abs(res)) < 1e-6 * np.max(np.abs(Q))
+    np.testing.assert_allclose(d.position.K, -sys.B.T @ P, rtol=1e-9, atol=1e-9)
+
+
+# ------------------------------------------------------------------------- manifolds
+def test_theorem2_residual_values(designs):
+    """NOTES.md facts: ~1e-16 for G = C(A+BK)^-1 (Eq. 27); ~0.65 for G = B^T with PP. The
+    analytic value for B^T: per axis the steady e_P1 under unit Delta_F is 679/1800 (from
+    e' = (A+BK)e + B_d d), so the Frobenius norm over three axes is sqrt(3) * 679/1800."""
+    out = designs["pp_output_ism"]
+    proj = designs["pp_ism"]
+    assert theorem2_residual(out.systems.position, out.position.K, out.position.G) < 1e-14
+    r = theorem2_residual(proj.systems.position, proj.position.K, proj.position.G)
+    assert r == pytest.approx(679 / 1800, rel=1e-9)  # induced 2-norm
+    checks = {(c.channel, c.name): c for c in verify(proj).checks}
+    assert checks[("position", "output_residual")].value == pytest.approx(np.sqrt(3) * 679 / 1800, rel=1e-9)
+    assert checks[("position", "output_residual")].value == pytest.approx(0.65, abs=0.01)
+
+
+def test_output_manifold_is_eq27(designs):
+    """Eq. (27): G = C (A + B K)^-1; for the PP chain G B = -1/1800 I (the DC gain)."""
+    d = designs["pp_output_ism"]
+    sys = d.position.system
+    np.testing.assert_allclose(d.position.G @ (sys.A + sys.B @ d.position.K), sys.C, atol=1e-12)
+    np.testing.assert_allclose(d.position.G @ sys.B, -np.eye(3) / 1800, rtol=1e-9, atol=1e-15)
+
+
+def test_singular_gb_raises_design_error(tmp_path):
+    """Eq. (21) needs G B invertible: an explicit G with G B = 0 is a DesignError naming G
+    and its condition number."""
+    G = [[1] + [0] * 11, [0, 1] + [0] * 10, [0, 0, 1] + [0] * 9]  # acts on e_P1: G B = 0
+    pos = PP_POS + "\n  ism: {manifold: {matrix: " + json.dumps(G) + "}, law: {type: second_order, alpha: 2, beta: 2}}"
+    with pytest.raises(DesignError, match=r"G B is singular \(condition number"):
+        load_design(_write(tmp_path, BASE.format(position=pos, yaw=PP_YAW)))
+
+
+# ------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize(
+    "position, yaw, pattern",
+    [
+        ("  nominal: {method: magic, poles: [1]}", PP_YAW, r"position\.nominal.*expected tags: 'pole_placement', 'lqr', 'hinf', 'gain'"),
+        (PP_POS + "\n  ism: {manifold: outptu, law: {type: second_order, alpha: 2, beta: 2}}", PP_YAW, r"position\.ism\.manifold: expected one of 'projection'"),
+        (PP_POS + "\n  ism: {manifold: output, law: {type: smooth, rho: 1}}", PP_YAW, r"position\.ism\.law.*'second_order', 'boundary_layer'"),
+        ("  nominal: {method: gain, K: [1, 2, 3]}", PP_YAW, r"position\.nominal\.K: expected 4 gains per axis or an 3x12 matrix, found shape \(3,\)"),
+        ("  nominal: {method: pole_placement, poles: [-1, -2]}", PP_YAW, r"position\.nominal\.poles: expected 4 values"),
+        ("  backstepping: {gains: [1, 4, 15, 30]}", PP_YAW, r"observer"),
+        ("  nominal: {method: pole_placement, poles: [-1, -4, -15, -30]}\n  backstepping: {gains: [1, 2, 3, 4]}", PP_YAW, r"either backstepping or nominal"),
+    ],
+)
+def test_bad_design_files(tmp_path, position, yaw, pattern):
+    """Bad input gets a ConfigError naming the file, the key and the allowed values."""
+    path = _write(tmp_path, BASE.format(position=position, yaw=yaw))
+    with pytest.raises(ConfigError, match=pattern) as info:
+        load_design(path)
+    assert str(path) in str(info.value)
+
+
+def test_infeasible_lmi_raises_synthesis_error(tmp_path):
+    """gamma far below the optimum (~85.6): SynthesisError with the solver status and a hint."""
+    pos = "  nominal: {method: hinf, Q: [100, 100, 50, 30], R: 1, gamma: 10}"
+    with pytest.raises(SynthesisError, match=r"(?i)infeasible.*gamma|gamma.*infeasible"):
+        load_design(_write(tmp_path, BASE.format(position=pos, yaw=PP_YAW)))
+
+
+def test_missing_airframe_names_key(tmp_path):
+    p = tmp_path / "d.yaml"
+    p.write_text(BASE.format(position=PP_POS, yaw=PP_YAW).replace("AIRFRAME", "nope.yaml"))
+    with pytest.raises(ConfigError, match=r"d\.yaml: airframe: .*nope\.yaml"):
+        load_design(p)
+
+
+# ------------------------------------------------------------------------- verify
+def test_verify_flags_paper_gains_on_edge_of_theorem1(designs):
+    """NOTES.md: alpha = beta = 2 sits exactly on the edge alpha - beta^2/2 = 0 of
+    Theorem 1's condition, so no disturbance-rate bound is covered."""
+    v = verify(designs["pp_output_ism"])
+    reach = [c for c in v.checks if c.name == "reachability"]
+    assert len(reach) == 2 and all(c.passed is False for c in reach)
+    assert all("on the edge" in c.detail for c in reach)
+    assert not v.passed
+
+
+def test_verify_flags_boundary_layer_yaw_loop(designs, tmp_path):
+    """NOTES.md / Sec. 4.1.5: rho Ts / eps = 1e4 >> 2 with G_psi = [0 1]: unstable in
+    discrete time. With the output manifold for yaw, G B = -1/450 and the gain is
+    1e4 / 450^2 = 0.049 (analytic), stable."""
+    v = verify(designs["first_order_output_ism"])
+    gain = {c.channel: c for c in v.checks if c.name == "layer_loop_gain"}
+    assert gain["yaw"].value == pytest.approx(1e4) and gain["yaw"].passed is False
+    assert gain["position"].passed is True
+    yaw = PP_YAW + "\n  ism: {manifold: output, law: {type: boundary_layer, rho: 10000, epsilon: 0.001}}"
+    d = load_design(_write(tmp_path, BASE.format(position=PP_POS, yaw=yaw)))
+    g = [c for c in verify(d).checks if c.name == "layer_loop_gain"][0]
+    assert g.value == pytest.approx(1e4 / 450**2, rel=1e-9) and g.passed
+
+
+def test_verify_unstable_poles_fail_with_eigenvalues(tmp_path):
+    """A gain that is not stabilising fails `verify` and shows the eigenvalues."""
+    yaw = "  nominal: {method: pole_placement, poles: [2, -30]}"
+    v = verify(load_design(_write(tmp_path, BASE.format(position=PP_POS, yaw=yaw))))
+    hur = [c for c in v.checks if c.channel == "yaw" and c.name == "hurwitz"][0]
+    assert hur.passed is False and hur.value == pytest.approx(2.0) and "2" in hur.detail
+
+
+def test_verify_pp_passes_and_sampled_loop_matches_zoh(designs):
+    """PP: Hurwitz (largest pole -1) and the sampled loop at Ts = 1 ms has spectral radius
+    exp(-1 * 1e-3) to first order (analytic: slowest pole, ZOH)."""
+    v = verify(designs["pp"])
+    assert v.passed
+    sampled = [c for c in v.checks if c.name == "sampled_stability" and c.channel == "position"][0]
+    assert sampled.value == pytest.approx(np.exp(-1e-3), abs=1e-5)
+
+
+def test_verify_bsdo_closed_loop_poles(designs):
+    """Sec. 4.1.6 gains: the chain law is nu = -30 e4 - 450 e3 - 1800 e2 - 1800 e1 (expanded
+    backstepping), char. poly s^4 + 30 s^3 + 450 s^2 + 1800 s + 1800, plus observer poles -k_f."""
+    d = designs["bsdo"]
+    poly = np.roots([1, 30, 450, 1800, 1800])
+    v = verify(d)
+    hur = [c for c in v.checks if c.channel == "position" and c.name == "hurwitz"][0]
+    assert hur.value == pytest.approx(max(np.max(poly.real), -2.0), rel=1e-6)
+    # the law itself at Delta_hat = 0 (first sample)
+    law = d.position.law
+    c = ca.SX.sym("c", len(law.state_names))
+    e = ca.SX.sym("e", 12)
+    nu, _, _ = law.expressions(c, e, 1, d.sample_time)
+    J = np.asarray(ca.Function("j", [e, c], [ca.jacobian(nu, e)])(np.zeros(12), np.zeros(len(law.state_names))))
+    np.testing.assert_allclose(J, -np.kron([1800, 1800, 450, 30], np.eye(3)), atol=1e-12)
+
+
+def test_cli_verify_exit_codes(capsys, tmp_path):
+    """`workbench verify`: 0 when all pass, 1 when any fails, 2 on bad input; --json."""
+    assert main(["verify", str(DESIGNS / "pp.yaml")]) == 0
+    assert main(["verify", str(DESIGNS / "pp_output_ism.yaml")]) == 1
+    capsys.readouterr()
+    assert main(["verify", str(DESIGNS / "pp.yaml"), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["passed"] is True and {c["name"] for c in data["checks"]} >= {"hurwitz", "sampled_stability"}
+    bad = _write(tmp_path, BASE.format(position="  nominal: {method: magic}", yaw=PP_YAW))
+    assert main(["verify", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+# ------------------------------------------------------------------------- the controller
+def _linear_rollout(design, dist, n_steps=20000):
+    """The position law of the design (the object the controller Function is built from),
+    sampled at Ts with ZOH on the linear error system (29) under constant disturbance."""
+    ch = design.position
+    sys, Ts, law = ch.system, design.sample_time, ch.law
+    nc = len(law.state_names)
+    c, e, first = ca.SX.sym("c", nc), ca.SX.sym("e", sys.n), ca.SX.sym("first")
+    nu, c_next, _ = law.expressions(c, e, first, Ts)
+    F = ca.Function("law", [c, e, first], [nu, c_next])
+    Bfull = np.hstack([sys.B, sys.Bd])
+    n, k = sys.n, Bfull.shape[1]
+    M = expm(np.block([[sys.A, Bfull], [np.zeros((k, n + k))]]) * Ts)
+    Phi, Gam, Gd = M[:n, :n], M[:n, n : n + sys.m], M[:n, n + sys.m :]
+    x, cs = np.zeros(n), law.initial_state()
+    for i in range(n_steps):
+        nu_k, cs = F(cs, x, 1.0 if i == 0 else 0.0)
+        x = Phi @ x + Gam @ np.asarray(nu_k).ravel() + Gd @ dist
+        cs = np.asarray(cs).ravel()
+    return sys.C @ x
+
+
+def test_constant_disturbance_output_vs_projection(designs):
+    """Theorem 2 on the linear error system (29): with constant d = [Delta_F; M_p] the output
+    manifold drives y to zero; G = B^T leaves the offset (679/1800) Delta_F (analytic)."""
+    dist = np.array([0.5, -0.3, 0.2, 1.0, -2.0, 0.5])
+    y_out = _linear_rollout(designs["pp_output_ism"], dist)
+    y_proj = _linear_rollout(designs["pp_ism"], dist)
+    assert np.max(np.abs(y_out)) < 1e-6
+    np.testing.assert_allclose(y_proj, 679 / 1800 * dist[:3], rtol=1e-3)
+
+
+@pytest.mark.parametrize("name", PAPER_DESIGNS)
+def test_controller_holds_hover_trim(designs, name):
+    """At hover on the reference the law commands the hover trim (zero for Table 1) and
+    keeps T_m = m g; status 0."""
+    d = designs[name]
+    ctrl = d.controller
+    u, x_next, aux, status = ctrl.step(ctrl.initial_state(), np.zeros(12), np.zeros(18))
+    np.testing.assert_allclose(np.asarray(u).ravel(), 0, atol=1e-12)
+    assert float(x_next[0]) == pytest.approx(d.airframe.mass * d.airframe.gravity)
+    assert int(status) == STATUS_OK
+    assert ctrl.step.name_in() == ["state", "meas", "ref"]
+    assert ctrl.step.name_out() == ["u_c", "state_next", "aux", "status"]
+    assert ctrl.step.size1_out(2) == len(ctrl.aux_names)
+
+
+def test_controller_guard_status(designs):
+    """The step reports where the law divides: T_m near 0 (Eq. 33), pitch at 90 deg (Eq. 7)."""
+    ctrl = designs["pp_output_ism"].controller
+    s = ctrl.initial_state()
+    s[0] = 0.0
+    assert int(ctrl.step(s, np.zeros(12), np.zeros(18))[3]) == STATUS_THRUST
+    meas = np.zeros(12)
+    meas[7] = np.pi / 2
+    assert int(ctrl.step(ctrl.initial_state(), meas, np.zeros(18))[3]) == STATUS_ATTITUDE
+
+
+def test_controller_for_second_airframe(coupled_airframe):
+    """A second airframe (J_xz != 0, coupled B): the same design file rebuilds; at hover the
+    commands reproduce the trim of the inverse map and the plant is at rest."""
+    from workbench.linearization import FeedbackLinearization
+    from workbench.model import HeliModel
+
+    d = load_design(DESIGNS / "pp_output_ism.yaml", airframe=coupled_airframe)
+    u = np.asarray(d.controller.step(d.controller.initial_state(), np.zeros(12), np.zeros(18))[0]).ravel()
+    trim = FeedbackLinearization(HeliModel(coupled_airframe, flapping=False)).hover_trim()
+    np.testing.assert_allclose(u, trim.commands, atol=1e-12)
+    xdot = np.asarray(HeliModel(coupled_airframe, flapping=False).dynamics(np.zeros(12), u, np.zeros(3), np.zeros(3))).ravel()
+    assert np.max(np.abs(xdot)) < 1e-12
