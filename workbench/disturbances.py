@@ -36,12 +36,12 @@ from .errors import ConfigError
 from .model import rotation_matrix
 
 __all__ = [
-    "PAPER_DELTA",
     "B_WIND_UNIT",
-    "random_delta",
+    "FEET",
+    "PAPER_DELTA",
     "LumpedDisturbance",
     "WindModel",
-    "FEET",
+    "random_delta",
 ]
 
 #: One foot in metres (sigma_q = 20 ft/s = 6.096 m/s).

@@ -45,19 +45,21 @@ import ast
 import math
 import numbers
 from collections.abc import Callable
+from fractions import Fraction
 
 import sympy as sp
 
 from .errors import ConfigError
 
 __all__ = [
-    "T",
-    "FUNCTIONS",
     "CONSTANTS",
-    "MAX_LENGTH",
+    "FUNCTIONS",
     "MAX_DEPTH",
-    "parse_expression",
+    "MAX_LENGTH",
+    "T",
     "allowed_summary",
+    "exact_number",
+    "parse_expression",
 ]
 
 #: The time symbol of every reference expression (real, so that ``abs`` and ``sqrt``
@@ -69,6 +71,25 @@ MAX_LENGTH = 1000
 
 #: Deepest accepted nesting of operations and calls.
 MAX_DEPTH = 40
+
+
+def exact_number(value: float) -> sp.Rational:
+    """The double ``value`` as an exact sympy Rational (``0.3`` -> ``3/10``).
+
+    A small-denominator fraction is used when it rounds back to the same double, else the
+    exact binary value; either way ``float(exact_number(v)) == v``. Exact numbers keep
+    sympy from folding ``2 pi (t - 7)/23`` into rounded decimal coefficients.
+    """
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"not a finite number: {value!r}")
+    if value.is_integer():
+        return sp.Integer(int(value))
+    frac = Fraction(value).limit_denominator(10**6)
+    if float(frac) == value:
+        return sp.Rational(frac.numerator, frac.denominator)
+    exact = Fraction(value)
+    return sp.Rational(exact.numerator, exact.denominator)
 
 
 def _step(arg: sp.Expr) -> sp.Expr:
@@ -232,7 +253,7 @@ class _Parser:
             raise self.fail(f"number {value!r} is not finite", node)
         if isinstance(value, int):
             return sp.Integer(value)
-        return sp.Float(as_float)
+        return exact_number(as_float)
 
     def _power(self, base: sp.Expr, exponent: sp.Expr, node: ast.AST) -> sp.Expr:
         # sympy evaluates a power of two exact numbers exactly (9**9**9 would not finish):
@@ -246,7 +267,7 @@ class _Parser:
             if isinstance(value, complex) or not math.isfinite(value):
                 raise self.fail(f"the power {base} ** {exponent} is not a finite real number",
                                 node)
-            return sp.Float(value)
+            return exact_number(value)
         return base**exponent
 
     def _call(self, node: ast.Call, depth: int) -> sp.Expr:
@@ -274,18 +295,28 @@ class _Parser:
 
 
 def _check_result(expr: sp.Expr, parser: _Parser) -> None:
-    """Every atom must be t, pi, e or a finite real number representable as a double."""
+    """Every atom is t, pi, e or a number, and every constant subexpression is a finite
+    real double (``exp(1000)``, ``1/0``, ``log(0)``, ``sqrt(-1)`` are refused)."""
     for atom in expr.atoms():
         if atom == T or atom in (sp.pi, sp.E):
             continue
         if isinstance(atom, sp.Number) and atom.is_finite and atom.is_real:
-            if math.isfinite(float(atom)):
-                continue
+            continue
         raise parser.fail(f"the expression evaluates to a non-finite or non-real value ({atom})")
+    for node in sp.preorder_traversal(expr):
+        if node.is_number:
+            try:
+                value = float(node)
+            except (TypeError, ValueError, OverflowError):
+                value = math.nan
+            if not math.isfinite(value):
+                raise parser.fail(
+                    f"the constant {node} is not a finite real number in double precision"
+                )
 
 
 def parse_expression(
-    text: str | int | float,
+    text: str | float,
     *,
     source: str = "<expressions>",
     key: str = "expression",
@@ -328,7 +359,7 @@ def parse_expression(
             value = math.inf
         if not math.isfinite(value):
             raise ConfigError(f"expected a finite number, found {value!r}", file=source, key=key)
-        return sp.Integer(int(text)) if isinstance(text, numbers.Integral) else sp.Float(value)
+        return sp.Integer(int(text)) if isinstance(text, numbers.Integral) else exact_number(value)
 
     if len(text) > MAX_LENGTH:
         raise ConfigError(

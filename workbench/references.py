@@ -40,19 +40,19 @@ import numpy as np
 import sympy as sp
 
 from .errors import ConfigError
-from .expressions import T, parse_expression
+from .expressions import T, exact_number, parse_expression
 
 __all__ = [
+    "POSITION_ORDER",
+    "REF_SIZE",
+    "YAW_ORDER",
     "Reference",
     "SymbolicReference",
-    "REF_SIZE",
-    "POSITION_ORDER",
-    "YAW_ORDER",
     "figure_eight",
-    "hover",
-    "step",
     "from_expressions",
+    "hover",
     "smoothstep9",
+    "step",
     "sympy_to_casadi",
 ]
 
@@ -227,7 +227,10 @@ def _as_expr(value) -> sp.Expr:
     if isinstance(value, numbers.Integral) and not isinstance(value, bool):
         return sp.Integer(int(value))
     if isinstance(value, numbers.Real) and not isinstance(value, bool):
-        return sp.Float(float(value))
+        try:
+            return exact_number(float(value))
+        except ValueError:
+            raise ConfigError(f"a reference component must be finite, found {value!r}") from None
     raise ConfigError(f"a reference component must be a sympy expression or a number, "
                       f"found {type(value).__name__}")
 
@@ -260,7 +263,7 @@ class SymbolicReference:
     x: sp.Expr
     y: sp.Expr
     z: sp.Expr
-    psi: sp.Expr = sp.Integer(0)
+    psi: sp.Expr = 0
     description: str = ""
     parameters: tuple[tuple[str, object], ...] = field(default=())
 
@@ -381,7 +384,9 @@ def smoothstep9(s: sp.Expr) -> sp.Expr:
     derivatives vanish at both ends, so a function blended in by ``sigma`` keeps its first
     four derivatives continuous (the fifth jumps).
     """
-    poly = s**5 * (126 - 420 * s + 540 * s**2 - 315 * s**3 + 70 * s**4)
+    # Horner form: sympy distributes a number over a sum, so this keeps the cancellation
+    # in ``126 - 420 s + ...`` local when s = (t - t_s)/tau
+    poly = s**5 * (126 + s * (-420 + s * (540 + s * (-315 + 70 * s))))
     return sp.Piecewise((0, s <= 0), (poly, s < 1), (1, True))
 
 
@@ -432,20 +437,20 @@ def figure_eight(
     tau = _real(smooth, "figure_eight.smooth", positive=True, allow_none=True)
 
     t = T
-    tsn, Tn = sp.Float(ts), sp.Float(T_)
-    x8 = sp.Float(ax) * (1 - sp.cos(2 * sp.pi * (t - tsn) / Tn))
-    y8 = sp.Float(ay) * sp.sin(4 * sp.pi * (t - tsn) / Tn)
-    z = sp.Float(cz) * (1 - sp.exp(-sp.Float(rate) * t))
+    tsn, Tn = exact_number(ts), exact_number(T_)
+    x8 = exact_number(ax) * (1 - sp.cos(2 * sp.pi * (t - tsn) / Tn))
+    y8 = exact_number(ay) * sp.sin(4 * sp.pi * (t - tsn) / Tn)
+    z = exact_number(cz) * (1 - sp.exp(-exact_number(rate) * t))
     if tau is None:
         x = sp.Piecewise((0, t <= tsn), (x8, True))
         y = sp.Piecewise((0, t <= tsn), (y8, True))
-        desc = "Eq. (39): take-off then figure-8, literal switch at t = %g s" % ts
+        desc = f"Eq. (39): take-off then figure-8, literal switch at t = {ts:g} s"
     else:
-        sigma = smoothstep9((t - tsn) / sp.Float(tau))
+        sigma = smoothstep9((t - tsn) / exact_number(tau))
         x = sigma * x8
         y = sigma * y8
         desc = ("Eq. (39) with the figure-8 blended in by an order-9 smoothstep over "
-                "[%g, %g] s (C^4)" % (ts, ts + tau))
+                f"[{ts:g}, {ts + tau:g}] s (C^4)")
     params = (
         ("switch_time", ts), ("period", T_), ("x_amp", ax), ("y_amp", ay),
         ("climb", cz), ("climb_rate", rate), ("smooth", tau),
@@ -469,7 +474,7 @@ def hover(position: Sequence[float] = (0.0, 0.0, 0.0), psi: float = 0.0) -> Symb
     p = _vector3(position, "hover.position")
     yaw = _real(psi, "hover.psi")
     return SymbolicReference(
-        "hover", sp.Float(p[0]), sp.Float(p[1]), sp.Float(p[2]), sp.Float(yaw),
+        "hover", exact_number(p[0]), exact_number(p[1]), exact_number(p[2]), exact_number(yaw),
         f"hover at {p}, psi = {yaw:g} rad", (("position", p), ("psi", yaw)),
     )
 
@@ -504,11 +509,11 @@ def step(
     after = _vector3(position_after, "step.position_after")
     yaw = _real(psi, "step.psi")
     comps = [
-        sp.Piecewise((sp.Float(b), T < sp.Float(t0)), (sp.Float(a), True))
+        sp.Piecewise((exact_number(b), T < exact_number(t0)), (exact_number(a), True))
         for b, a in zip(before, after)
     ]
     return SymbolicReference(
-        "step", *comps, sp.Float(yaw),
+        "step", *comps, exact_number(yaw),
         f"step from {before} to {after} at t = {t0:g} s",
         (("at", t0), ("position_before", before), ("position_after", after), ("psi", yaw)),
     )
