@@ -242,3 +242,16 @@ def test_printed_forms_hold_symbolically():
     assert sp.simplify(d["u_P_total"] - d["u_P_printed"]) == sp.zeros(3, 1)
     assert sp.simplify(d["e_P4"] - d["e_P4_printed"]) == sp.zeros(3, 1)
     assert sp.simplify(d["e_psi2_dot"] - d["f_psi_paper"] - d["u_psi_paper"]) == 0
+
+
+def test_parametric_plant_equals_plant(any_airframe):
+    """The parametric plant (airframe numbers as an input, for campaigns) is the plant."""
+    for flapping in (True, False):
+        m = HeliModel(any_airframe, flapping=flapping)
+        rng = np.random.default_rng(8)
+        for _ in range(5):
+            x, u = rng.normal(size=m.nx), rng.normal(size=4)
+            dF, dM = rng.normal(size=3), rng.normal(size=3)
+            a = np.asarray(m.dynamics(x, u, dF, dM)).ravel()
+            b = np.asarray(m.dynamics_parametric(x, u, dF, dM, m.parameter_vector)).ravel()
+            np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12)

@@ -36,6 +36,9 @@ __all__ = [
     "rotation_matrix",
     "euler_rate_matrix",
     "skew",
+    "PARAMETER_NAMES",
+    "airframe_parameters",
+    "unpack_parameters",
 ]
 
 STATE_NAMES: tuple[str, ...] = (
@@ -50,6 +53,40 @@ V_SLICE = slice(3, 6)
 THETA_SLICE = slice(6, 9)
 OMEGA_SLICE = slice(9, 12)
 FLAP_SLICE = slice(12, 14)
+
+
+#: Order of the airframe parameters in :attr:`HeliModel.dynamics_parametric`.
+PARAMETER_NAMES: tuple[str, ...] = (
+    ("mass", "gravity", "Jxx", "Jyy", "Jzz", "Jxz", "Z_w", "Z_col")
+    + tuple(f"A[{i}][{j}]" for i in range(3) for j in range(3))
+    + tuple(f"B[{i}][{j}]" for i in range(3) for j in range(4))
+    + ("tau_f",)
+)
+
+
+def airframe_parameters(airframe: Airframe) -> np.ndarray:
+    """The numbers of an airframe in the order of :data:`PARAMETER_NAMES`."""
+    i = airframe.inertia
+    return np.concatenate(
+        [
+            [airframe.mass, airframe.gravity, i.Jxx, i.Jyy, i.Jzz, i.Jxz, airframe.thrust.Z_w, airframe.thrust.Z_col],
+            airframe.omega_coefficient.ravel(),
+            airframe.control_matrix.ravel(),
+            [airframe.flapping.tau_f],
+        ]
+    )
+
+
+def unpack_parameters(p) -> dict:
+    """Named pieces of a parameter vector (CasADi or numpy): mass, gravity, J, Z_w, Z_col, A, B, tau_f."""
+    J = ca.vertcat(
+        ca.horzcat(p[2], 0, -p[5]),
+        ca.horzcat(0, p[3], 0),
+        ca.horzcat(-p[5], 0, p[4]),
+    )
+    A = ca.reshape(p[8:17], 3, 3).T
+    B = ca.reshape(p[17:29], 4, 3).T
+    return dict(mass=p[0], gravity=p[1], J=J, Z_w=p[6], Z_col=p[7], A=A, B=B, tau_f=p[29])
 
 
 def skew(a):
@@ -86,6 +123,23 @@ def euler_rate_matrix(Theta):
     )
 
 
+def _thrust(V, col, prm):
+    """T_m = m (g - Z_w w - Z_col delta_col), w the third component of V (NOTES.md)."""
+    return prm["mass"] * (prm["gravity"] - prm["Z_w"] * V[2] - prm["Z_col"] * col)
+
+
+def _translational(V, Theta, col, dF, prm):
+    """Eq. (10): V' = g e3 + R(Theta) e3 (-g + Z_w w + Z_col col) + Delta_F."""
+    e3 = ca.DM([0, 0, 1])
+    return prm["gravity"] * e3 - rotation_matrix(Theta) @ e3 * (_thrust(V, col, prm) / prm["mass"]) + dF
+
+
+def _rotational(omega, u, dM, prm, Jinv):
+    """Eq. (11): omega' = -J^-1 (omega x J omega) + A omega + B u + Delta_M."""
+    J = prm["J"]
+    return -Jinv @ ca.cross(omega, J @ omega) + prm["A"] @ omega + prm["B"] @ u + dM
+
+
 @dataclass(frozen=True)
 class HeliModel:
     """The helicopter of Sec. 2 for one airframe, as CasADi Functions built once.
@@ -119,12 +173,14 @@ class HeliModel:
 
     # ----------------------------------------------------------------- parameters
     @cached_property
-    def _J(self) -> np.ndarray:
-        return self.airframe.inertia_matrix
+    def parameter_vector(self) -> np.ndarray:
+        """The airframe's numbers in the order of :data:`PARAMETER_NAMES`."""
+        return airframe_parameters(self.airframe)
 
     @cached_property
-    def _Jinv(self) -> np.ndarray:
-        return np.linalg.inv(self.airframe.inertia_matrix)
+    def _prm(self) -> dict:
+        """The airframe's numbers as CasADi constants, unpacked."""
+        return unpack_parameters(ca.DM(self.parameter_vector))
 
     # ----------------------------------------------------------------- pieces
     @cached_property
@@ -132,41 +188,29 @@ class HeliModel:
         """T_m = m (g - Z_w w - Z_col delta_col): main-rotor thrust (N), Sec. 2.1."""
         V = ca.SX.sym("V", 3)
         col = ca.SX.sym("col")
-        af = self.airframe
-        T = af.mass * (af.gravity - af.thrust.Z_w * V[2] - af.thrust.Z_col * col)
-        return ca.Function("thrust", [V, col], [T], ["V", "col"], ["T_m"])
+        return ca.Function("thrust", [V, col], [_thrust(V, col, self._prm)], ["V", "col"], ["T_m"])
 
     @cached_property
     def translational(self) -> ca.Function:
         """V' of Eq. (10) in earth frame."""
-        V = ca.SX.sym("V", 3)
-        Theta = ca.SX.sym("Theta", 3)
-        col = ca.SX.sym("col")
-        dF = ca.SX.sym("Delta_F", 3)
-        af = self.airframe
-        e3 = ca.DM([0, 0, 1])
-        body_specific_force = -self.thrust(V, col) / af.mass
-        Vdot = af.gravity * e3 + rotation_matrix(Theta) @ e3 * body_specific_force + dF
+        V, Theta, col, dF = ca.SX.sym("V", 3), ca.SX.sym("Theta", 3), ca.SX.sym("col"), ca.SX.sym("Delta_F", 3)
         return ca.Function(
-            "translational", [V, Theta, col, dF], [Vdot],
+            "translational", [V, Theta, col, dF], [_translational(V, Theta, col, dF, self._prm)],
             ["V", "Theta", "col", "Delta_F"], ["V_dot"],
         )
 
     @cached_property
     def rotational(self) -> ca.Function:
         """omega' of Eq. (11) in body frame; ``u`` is the control acting on the rotor."""
-        omega = ca.SX.sym("omega", 3)
-        u = ca.SX.sym("u", 4)
-        dM = ca.SX.sym("Delta_M", 3)
-        J = ca.DM(self._J)
-        Jinv = ca.DM(self._Jinv)
-        A = ca.DM(self.airframe.omega_coefficient)
-        B = ca.DM(self.airframe.control_matrix)
-        omega_dot = -Jinv @ ca.cross(omega, J @ omega) + A @ omega + B @ u + dM
+        omega, u, dM = ca.SX.sym("omega", 3), ca.SX.sym("u", 4), ca.SX.sym("Delta_M", 3)
         return ca.Function(
-            "rotational", [omega, u, dM], [omega_dot],
+            "rotational", [omega, u, dM], [_rotational(omega, u, dM, self._prm, self._Jinv)],
             ["omega", "u", "Delta_M"], ["omega_dot"],
         )
+
+    @cached_property
+    def _Jinv(self) -> ca.DM:
+        return ca.DM(np.linalg.inv(self.airframe.inertia_matrix))
 
     @cached_property
     def attitude_kinematics(self) -> ca.Function:
@@ -179,13 +223,7 @@ class HeliModel:
         )
 
     # ----------------------------------------------------------------- plant
-    @cached_property
-    def dynamics(self) -> ca.Function:
-        """The plant x' = f(x, u_c, Delta_F, Delta_M), Eqs. (1), (7), (10), (11), (38)."""
-        x = ca.SX.sym("x", self.nx)
-        uc = ca.SX.sym("u_c", 4)
-        dF = ca.SX.sym("Delta_F", 3)
-        dM = ca.SX.sym("Delta_M", 3)
+    def _rhs(self, x, uc, dF, dM, prm, Jinv):
         V, Theta, omega = x[V_SLICE], x[THETA_SLICE], x[OMEGA_SLICE]
         if self.flapping:
             flap = x[FLAP_SLICE]
@@ -194,22 +232,39 @@ class HeliModel:
             applied = uc
         parts = [
             V,
-            self.translational(V, Theta, uc[0], dF),
-            self.attitude_kinematics(Theta, omega),
-            self.rotational(omega, applied, dM),
+            _translational(V, Theta, uc[0], dF, prm),
+            euler_rate_matrix(Theta) @ omega,
+            _rotational(omega, applied, dM, prm, Jinv),
         ]
         if self.flapping:
-            tau = self.airframe.flapping.tau_f
+            tau = prm["tau_f"]
             p, q = omega[0], omega[1]
-            parts.append(
-                ca.vertcat(
-                    (-tau * q - flap[0] + uc[1]) / tau,
-                    (-tau * p - flap[1] + uc[2]) / tau,
-                )
-            )
+            parts.append(ca.vertcat((-tau * q - flap[0] + uc[1]) / tau, (-tau * p - flap[1] + uc[2]) / tau))
+        return ca.vertcat(*parts)
+
+    def _plant_symbols(self):
+        return ca.SX.sym("x", self.nx), ca.SX.sym("u_c", 4), ca.SX.sym("Delta_F", 3), ca.SX.sym("Delta_M", 3)
+
+    @cached_property
+    def dynamics(self) -> ca.Function:
+        """The plant x' = f(x, u_c, Delta_F, Delta_M), Eqs. (1), (7), (10), (11), (38)."""
+        x, uc, dF, dM = self._plant_symbols()
         return ca.Function(
-            "heli_dynamics", [x, uc, dF, dM], [ca.vertcat(*parts)],
+            "heli_dynamics", [x, uc, dF, dM], [self._rhs(x, uc, dF, dM, self._prm, self._Jinv)],
             ["x", "u_c", "Delta_F", "Delta_M"], ["x_dot"],
+        )
+
+    @cached_property
+    def dynamics_parametric(self) -> ca.Function:
+        """x' = f(x, u_c, Delta_F, Delta_M, p): :attr:`dynamics` with the airframe's numbers
+        as an input ``p`` (:data:`PARAMETER_NAMES`), so that perturbed airframes (Monte Carlo
+        campaigns) share one compiled plant; ``p = parameter_vector`` gives :attr:`dynamics`."""
+        x, uc, dF, dM = self._plant_symbols()
+        p = ca.SX.sym("p", len(PARAMETER_NAMES))
+        prm = unpack_parameters(p)
+        return ca.Function(
+            "heli_dynamics_parametric", [x, uc, dF, dM, p], [self._rhs(x, uc, dF, dM, prm, ca.inv(prm["J"]))],
+            ["x", "u_c", "Delta_F", "Delta_M", "p"], ["x_dot"],
         )
 
     @cached_property

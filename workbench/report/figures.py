@@ -1,0 +1,169 @@
+"""Figures of a study, like the paper's Figs. 2-8; they read result objects only.
+
+Every function takes the per-design runs (objects with ``name`` and ``result``, a
+:class:`~workbench.simulate.SimResult`) and returns a matplotlib Figure. Designs that did
+not produce a result are skipped; diverged runs are drawn up to their divergence time.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["FIGURES", "figure_png"]
+
+_STATE = {"x": 0, "y": 1, "z": 2, "u": 3, "v": 4, "w": 5, "phi": 6, "theta": 7, "psi": 8, "p": 9, "q": 10, "r": 11}
+
+
+def _runs_with_results(runs):
+    return [r for r in runs if getattr(r, "result", None) is not None]
+
+
+def _cut(res, arr, t):
+    """Samples up to divergence (NaN-free)."""
+    n = min(len(t), len(arr))
+    t, arr = t[:n], arr[:n]
+    if getattr(res, "diverged", False) and res.divergence_time is not None:
+        keep = t <= res.divergence_time
+        t, arr = t[keep], arr[keep]
+    return t, arr
+
+
+def _timeplot(runs, title, labels, getter, reference=None, ylabel_units=""):
+    runs = _runs_with_results(runs)
+    fig, axes = plt.subplots(len(labels), 1, figsize=(9, 2.2 * len(labels)), sharex=True, squeeze=False)
+    for i, lab in enumerate(labels):
+        ax = axes[i, 0]
+        if reference is not None and runs:
+            res = runs[0].result
+            t, ref = reference(res)
+            if ref is not None:
+                ax.plot(t, ref[:, i], "k--", lw=1.2, label="reference")
+        for run in runs:
+            t, data = getter(run.result)
+            t, data = _cut(run.result, data, t)
+            ax.plot(t, data[:, i], lw=0.9, label=run.name + (" (diverged)" if run.result.diverged else ""))
+        ax.set_ylabel(f"{lab}{ylabel_units}")
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_title(title)
+    axes[-1, 0].set_xlabel("t (s)")
+    axes[0, 0].legend(fontsize=7, ncol=3, loc="best")
+    fig.tight_layout()
+    return fig
+
+
+def fig_wind(runs):
+    """Fig. 2: the wind d_wind = d_c + d_r in body x and y (of the first run)."""
+    runs = _runs_with_results(runs)
+    fig, ax = plt.subplots(figsize=(9, 3))
+    if runs:
+        res = runs[0].result
+        w = np.asarray(res.wind)
+        t = np.asarray(res.t)[: len(w)]
+        ax.plot(t, w[:, 0], label="d_wind x_b")
+        ax.plot(t, w[:, 1], label="d_wind y_b")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("wind (m/s)")
+    ax.set_title("Wind disturbance (cf. Fig. 2)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def fig_trajectory_3d(runs):
+    """Fig. 3: 3-D trajectories with the reference (z down, drawn as height -z)."""
+    runs = _runs_with_results(runs)
+    fig = plt.figure(figsize=(8, 6))
+    ax = fig.add_subplot(projection="3d")
+    if runs:
+        ref = np.asarray(runs[0].result.ref)
+        ax.plot(ref[:, 0], ref[:, 1], -ref[:, 2], "k--", lw=1.2, label="reference")
+    for run in runs:
+        t, x = _cut(run.result, np.asarray(run.result.x), np.asarray(run.result.t))
+        ax.plot(x[:, 0], x[:, 1], -x[:, 2], lw=0.9, label=run.name)
+    ax.set_xlabel("x north (m)")
+    ax.set_ylabel("y east (m)")
+    ax.set_zlabel("height -z (m)")
+    ax.set_title("Trajectory tracking (cf. Fig. 3)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _states(idx):
+    def get(res):
+        return np.asarray(res.t), np.asarray(res.x)[:, idx]
+
+    return get
+
+
+def _ref_position(res):
+    ref = np.asarray(res.ref)
+    return np.asarray(res.t)[: len(ref)], ref[:, 0:3]
+
+
+def _ref_velocity(res):
+    ref = np.asarray(res.ref)
+    return np.asarray(res.t)[: len(ref)], ref[:, 3:6]
+
+
+def fig_position(runs):
+    return _timeplot(runs, "Position (cf. Fig. 4)", ["x", "y", "z"], _states([0, 1, 2]), _ref_position, " (m)")
+
+
+def fig_velocity(runs):
+    return _timeplot(runs, "Velocity, earth frame (cf. Fig. 5)", ["u", "v", "w"], _states([3, 4, 5]), _ref_velocity, " (m/s)")
+
+
+def fig_angles(runs):
+    def get(res):
+        return np.asarray(res.t), np.degrees(np.asarray(res.x)[:, 6:9])
+
+    return _timeplot(runs, "Euler angles (cf. Fig. 6)", ["phi", "theta", "psi"], get, None, " (deg)")
+
+
+def fig_rates(runs):
+    def get(res):
+        return np.asarray(res.t), np.degrees(np.asarray(res.x)[:, 9:12])
+
+    return _timeplot(runs, "Angular rates (cf. Fig. 7)", ["p", "q", "r"], get, None, " (deg/s)")
+
+
+def fig_inputs(runs):
+    def get(res):
+        u = np.asarray(res.u)
+        return np.asarray(res.t)[: len(u)], u
+
+    return _timeplot(runs, "Control inputs (cf. Fig. 8)", ["col", "lon", "lat", "ped"], get, None, " (rad)")
+
+
+#: (key, caption, function): the figures of the report, in order.
+FIGURES = (
+    ("wind", "Wind disturbance d_wind (Fig. 2)", fig_wind),
+    ("trajectory_3d", "3-D trajectory (Fig. 3)", fig_trajectory_3d),
+    ("position", "Position against the reference (Fig. 4)", fig_position),
+    ("velocity", "Velocity (Fig. 5)", fig_velocity),
+    ("angles", "Euler angles (Fig. 6)", fig_angles),
+    ("rates", "Angular rates (Fig. 7)", fig_rates),
+    ("inputs", "Control inputs (Fig. 8)", fig_inputs),
+)
+
+
+def figure_png(fig) -> bytes:
+    """Render and close a figure; PNG bytes."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def render_all(runs: Sequence) -> dict[str, bytes]:
+    """PNG bytes of every figure of :data:`FIGURES`."""
+    return {key: figure_png(fn(runs)) for key, _, fn in FIGURES}

@@ -1,0 +1,148 @@
+"""The HTML study report (``workbench compare``)."""
+
+from __future__ import annotations
+
+import base64
+import csv
+import datetime as _dt
+import math
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+import jinja2
+
+from ..errors import ConfigError
+from .figures import FIGURES, figure_png
+
+__all__ = ["Report", "write_study_report"]
+
+_ENV = jinja2.Environment(
+    loader=jinja2.PackageLoader("workbench.report", "templates"),
+    autoescape=jinja2.select_autoescape(["html", "j2"]),
+    undefined=jinja2.StrictUndefined,
+)
+
+
+@dataclass(frozen=True)
+class Report:
+    """Where a report was written."""
+
+    directory: Path
+    index: Path
+    metrics_csv: Path
+    series: tuple[Path, ...]
+    figures: tuple[str, ...]
+
+
+def _fmt(v, digits=4) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, (int, float)):
+        if isinstance(v, float) and not math.isfinite(v):
+            return str(v)
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def _version() -> str:
+    try:
+        return metadata.version("workbench")
+    except metadata.PackageNotFoundError:  # pragma: no cover
+        return "unknown"
+
+
+def write_study_report(study_result, out_dir: str | Path) -> Report:
+    """Write the report of a study run into ``out_dir`` (created if needed).
+
+    Parameters
+    ----------
+    study_result : StudyResult
+        From :func:`workbench.study.run_study`: ``.study`` (with ``.name``,
+        ``.scenario_table()`` and ``.table2``), ``.runs`` (each with ``name``, ``design``,
+        ``verification``, ``result``, ``metrics``, ``error``).
+    """
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create the report directory: {exc.strerror}", file=str(out)) from exc
+    study = study_result.study
+    runs = list(study_result.runs)
+    table2 = dict(getattr(study, "table2", {}) or {})
+
+    series = []
+    for run in runs:
+        if run.result is not None:
+            series.append(run.result.to_csv(out / f"{run.name}.csv"))
+            series.append(run.result.to_mat(out / f"{run.name}.mat"))
+
+    metric_dicts = [(run.name, run.metrics.to_dict() if run.metrics is not None else {}) for run in runs]
+    keys: list[str] = []
+    for _, m in metric_dicts:
+        for k, v in m.items():
+            if k not in keys and (isinstance(v, (int, float, bool)) or v is None):
+                keys.append(k)
+    metrics_csv = out / "metrics.csv"
+    with metrics_csv.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["design", *keys, "table2_rms"])
+        for name, m in metric_dicts:
+            w.writerow([name, *[m.get(k) for k in keys], table2.get(name)])
+
+    rms_rows = []
+    for run in runs:
+        m = run.metrics.to_dict() if run.metrics is not None else {}
+        if run.error:
+            status = f"failed: {run.error}"
+        elif run.result is not None and run.result.diverged:
+            status = f"diverged at t = {run.result.divergence_time:.3f} s ({run.result.divergence_reason})"
+        else:
+            status = "ok"
+        rms_rows.append(
+            dict(
+                name=run.name,
+                rms=_fmt(m.get("rms_position")),
+                table2=_fmt(table2.get(run.name)),
+                rms_window=_fmt(m.get("rms_position_window")),
+                max_error=_fmt(m.get("max_position_error")),
+                yaw_rms=_fmt(m.get("rms_yaw")),
+                diverged=bool(run.result is not None and run.result.diverged) or bool(run.error),
+                status=status,
+            )
+        )
+
+    verifications = []
+    for run in runs:
+        v = run.verification
+        verifications.append(
+            dict(name=run.name, error=None if v is not None else (run.error or "not verified"), checks=v.checks if v is not None else [])
+        )
+
+    figures = []
+    for key, caption, fn in FIGURES:
+        png = figure_png(fn(runs))
+        figures.append(dict(key=key, caption=caption, data=base64.b64encode(png).decode("ascii")))
+
+    html = _ENV.get_template("study.html.j2").render(
+        title=f"Study {study.name}",
+        version=_version(),
+        generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        scenario=[(k, _fmt(v)) for k, v in study.scenario_table()],
+        rms_rows=rms_rows,
+        table2_note=(
+            "Table 2 of the paper is shown for comparison only: the model is implemented literally "
+            "(NOTES.md), not tuned to reproduce it; the paper gives neither its final time, its sample "
+            "time nor its wind realisation."
+        ),
+        metric_header=["design", *keys],
+        metric_rows=[[name, *[_fmt(m.get(k)) for k in keys]] for name, m in metric_dicts],
+        verifications=verifications,
+        figures=figures,
+        files=["metrics.csv"] + [p.name for p in series],
+    )
+    index = out / "index.html"
+    index.write_text(html, encoding="utf-8")
+    return Report(directory=out, index=index, metrics_csv=metrics_csv, series=tuple(series), figures=tuple(f["key"] for f in figures))
