@@ -7,8 +7,9 @@ rebuilt and CasADi differentiates it:
   input, and the transition control variables ``M = [M_phi, M_theta, M_psi]`` (the
   undisturbed ``omega'`` of Eq. (11)) are inputs. The extended state is
   ``xi = [P, V, Theta, omega, T_m, T_m']`` (14) with input ``v = [M, T_m'']`` (4) and
-  disturbance ``d = [Delta_F, Delta_M]`` (6); ``V'`` comes from the model's Eq. (10) with the
-  collective that produces ``T_m`` (Eq. 35, solved from the model's thrust map);
+  disturbance ``d = [Delta_F, Delta_M]`` (6); ``V'`` is the model's Eq. (10) in its thrust
+  form (the model composes it with its thrust map; the collective that produces ``T_m``,
+  Eq. 35, is that thrust map solved for the collective);
 * the outputs ``h = [P; psi]`` are differentiated along ``xi' = f(xi) + g(xi) v + E(xi) d``
   (Lie derivatives) until the input appears: that gives the relative degrees (4, 4, 4, 2),
   the error coordinates ``e_P1..e_P4`` (Eqs. 12-15) and ``e_psi1, e_psi2`` (Eqs. 16-17),
@@ -120,8 +121,7 @@ class FeedbackLinearization:
         m = self.model
         V, Theta, omega = xi[3:6], xi[6:9], xi[9:12]
         T, Tdot = xi[12], xi[13]
-        col = self.collective_for_thrust(V, T)
-        Vdot = m.translational(V, Theta, col, d[0:3])
+        Vdot = m.translational_thrust(Theta, T, d[0:3])
         rhs = ca.vertcat(
             V,
             Vdot,
@@ -151,11 +151,10 @@ class FeedbackLinearization:
         for h in outputs:
             chain = [h]
             for k in range(1, NXI + 1):
-                dh = ca.jacobian(chain[-1], xi)
-                if not _is_identically_zero(dh @ g, xi, samples):
+                if not _is_identically_zero(ca.jtimes(chain[-1], xi, g), xi, samples):
                     degrees.append(k)
                     break
-                chain.append(dh @ f)
+                chain.append(ca.jtimes(chain[-1], xi, f))  # L_f: forward-mode directional derivative
             else:
                 raise ModelError("an output has no finite relative degree")
             chains.append(chain)
@@ -200,13 +199,11 @@ class FeedbackLinearization:
         pos = [ca.vertcat(*[chains[i][k] for i in range(3)]) for k in range(4)]
         e_P = ca.vertcat(*[pos[k] - Pd[k] for k in range(4)])  # e_P1..e_P4 stacked
         e_psi = ca.vertcat(chains[3][0] - psid[0], chains[3][1] - psid[1])
-        top_P = ca.jacobian(pos[3], xi)
-        top_psi = ca.jacobian(chains[3][1], xi)
-        f_Pe = top_P @ f - Pd[4]
-        f_psi = top_psi @ f - psid[2]
-        D = ca.vertcat(top_P @ g, top_psi @ g)
+        f_Pe = ca.jtimes(pos[3], xi, f) - Pd[4]
+        f_psi = ca.jtimes(chains[3][1], xi, f) - psid[2]
+        D = ca.vertcat(ca.jtimes(pos[3], xi, g), ca.jtimes(chains[3][1], xi, g))
         e = ca.vertcat(e_P, e_psi)
-        dist = ca.jacobian(e, xi) @ E  # how d enters e' (Eq. 18)
+        dist = ca.jtimes(e, xi, E)  # how d enters e' (Eq. 18)
         return dict(e_P=e_P, e_psi=e_psi, f_Pe=f_Pe, f_psi=f_psi, D=D, dist=dist)
 
     # ------------------------------------------------------------ public Functions

@@ -128,10 +128,15 @@ def _thrust(V, col, prm):
     return prm["mass"] * (prm["gravity"] - prm["Z_w"] * V[2] - prm["Z_col"] * col)
 
 
+def _translational_thrust(Theta, T, dF, prm):
+    """Eq. (10) written with the thrust (Sec. 2.1): V' = g e3 - R(Theta) e3 T_m / m + Delta_F."""
+    e3 = ca.DM([0, 0, 1])
+    return prm["gravity"] * e3 - rotation_matrix(Theta) @ e3 * (T / prm["mass"]) + dF
+
+
 def _translational(V, Theta, col, dF, prm):
     """Eq. (10): V' = g e3 + R(Theta) e3 (-g + Z_w w + Z_col col) + Delta_F."""
-    e3 = ca.DM([0, 0, 1])
-    return prm["gravity"] * e3 - rotation_matrix(Theta) @ e3 * (_thrust(V, col, prm) / prm["mass"]) + dF
+    return _translational_thrust(Theta, _thrust(V, col, prm), dF, prm)
 
 
 def _rotational(omega, u, dM, prm, Jinv):
@@ -197,6 +202,15 @@ class HeliModel:
         return ca.Function(
             "translational", [V, Theta, col, dF], [_translational(V, Theta, col, dF, self._prm)],
             ["V", "Theta", "col", "Delta_F"], ["V_dot"],
+        )
+
+    @cached_property
+    def translational_thrust(self) -> ca.Function:
+        """V' of Eq. (10) as a function of the thrust T_m (the form used after Eq. 11)."""
+        Theta, T, dF = ca.SX.sym("Theta", 3), ca.SX.sym("T_m"), ca.SX.sym("Delta_F", 3)
+        return ca.Function(
+            "translational_thrust", [Theta, T, dF], [_translational_thrust(Theta, T, dF, self._prm)],
+            ["Theta", "T_m", "Delta_F"], ["V_dot"],
         )
 
     @cached_property
