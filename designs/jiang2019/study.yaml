@@ -1,0 +1,55 @@
+# The simulation study of Sec. 4 of Jiang, Lin & Song (2019), J. Franklin Inst. 356,
+# 2668-2689: the six controllers of Sec. 4.1 (plus two workbench variants) on the nonlinear
+# helicopter of Table 1 with the lumped disturbances of Eq. (37), the wind of Sec. 4, the
+# flapping dynamics of Eq. (38) and the "8-shape" reference of Eq. (39).
+# Schema and conventions: workbench/study.py; the plant, integration and divergence rules:
+# workbench/simulate.py. Paths are relative to this file.
+name: jiang2019_table2
+description: "Sec. 4 of Jiang, Lin & Song (2019): position tracking RMS of Table 2"
+airframe: ../../models/jiang2019.yaml   # Table 1; used for every design and as the plant
+
+designs:
+  - pp.yaml                     # Sec. 4.1.1
+  - pp_ism.yaml                 # Sec. 4.1.2
+  - pp_output_ism.yaml          # Sec. 4.1.3 (the paper's method)
+  - hinf_ism.yaml               # Sec. 4.1.4
+  - first_order_output_ism.yaml # Sec. 4.1.5
+  - bsdo.yaml                   # Sec. 4.1.6
+  - lqr_output_ism.yaml         # workbench variant: LQR nominal gain + output ISM
+  - hinf_output_ism.yaml        # workbench variant: H-infinity nominal gain + output ISM
+
+scenario:
+  duration: 30.0          # s; not stated in the paper: take-off plus one 23 s figure-8 (NOTES.md)
+  sample_time: 0.001      # s; not stated in the paper; must equal every design's sample_time
+  substeps: 1             # RK4 steps per controller sample (plant step 1 ms)
+  flapping: true          # Eq. (38), tau_f = 0.1 s
+  divergence_bound: 100.0 # m; a position error above it ends the run (reported, not hidden)
+  reference:
+    type: figure_eight    # Eq. (39) literally: the velocity jumps by 5.46 m/s at t = 7 s
+    smooth: null          # e.g. 1.0 for a C^4 blend over [7, 8] s (a workbench option)
+  disturbances:
+    uncertainty: paper    # Delta as printed after Eq. (37) ("0165" read as 0.165)
+    seed: 0               # used only by uncertainty: random
+  wind:                   # Sec. 4: d_wind = [5, 5] + d_r, d_r' = -d_r/tau_c + rho q
+    mean: [5.0, 5.0]      # m/s, body x_b, y_b
+    tau_c: 3.2            # s
+    sigma: 6.096          # m/s (20 ft/s)
+    rho: 0.5
+    discretisation: exact # the paper is silent; q as continuous white noise, exact discretisation
+    seed: 0               # the paper's realisation (Fig. 2) is not available; stated with every result
+
+metrics:
+  window_start: 10.0      # s; the post-transient RMS starts here (after the t = 7 s switch)
+
+simulation:
+  backend: compiled       # compiled | vm | python
+  chunk: 1000             # samples per call of the compiled rollout
+
+published:
+  source: "Jiang, Lin & Song (2019), Table 2, RMS of the position tracking error (m)"
+  rms_position_error:
+    pp: 2.151
+    pp_ism: 1.954
+    pp_output_ism: 0.453
+    hinf_ism: 3.114
+    bsdo: 0.584
