@@ -100,7 +100,7 @@ def test_lqr_design_is_riccati_solution(designs):
     assert d.position.gain.method == "lqr_riccati"
     P = np.asarray(d.position.gain.info["P"])
     sys = d.position.system
-    Q = np.kron(np.diag([1e4, 1e4, 2.5e3, 900]), np.eye(3))
+    Q = np.kron(np.diag([1e7, 1e7, 1e6, 1e4]), np.eye(3))
     res = sys.A.T @ P + P @ sys.A - P @ sys.B @ sys.B.T @ P + Q
     assert np.max(np.abs(res)) < 1e-6 * np.max(np.abs(Q))
     np.testing.assert_allclose(d.position.K, -sys.B.T @ P, rtol=1e-9, atol=1e-9)

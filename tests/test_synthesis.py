@@ -415,3 +415,16 @@ def test_hinf_axis_without_disturbance_gets_lqr_gain():
     np.testing.assert_allclose(r.K[0, 0::2], ax.K[0], rtol=1e-7)
     np.testing.assert_allclose(r.K[1, 1::2], lq.K[0], rtol=1e-6)
     assert np.all(r.K[0, 1::2] == 0) and np.all(r.K[1, 0::2] == 0)
+
+
+def test_lqr_riccati_accurate_on_stiff_weights():
+    """Regression: the 12-state chain with Q = kron(diag(1e7, 1e7, 1e6, 1e4), I3) (the
+    lqr_output_ism design). Analytic per-axis check: for the chain 1/s^4 with diagonal Q
+    and R = 1, k1 = sqrt(q1) = sqrt(1e7) (the constant term of the closed-loop polynomial
+    is |det| of the Hamiltonian's stable factor: k1^2 = q1)."""
+    A = np.kron(np.diag([1.0, 1, 1], 1), np.eye(3))
+    B = np.kron(np.array([[0], [0], [0], [1.0]]), np.eye(3))
+    Q = np.kron(np.diag([1e7, 1e7, 1e6, 1e4]), np.eye(3))
+    res = lqr_riccati(A, B, Q, np.eye(3))
+    assert res.info["riccati_residual_rel"] < 1e-12
+    np.testing.assert_allclose(-res.K[0, 0], np.sqrt(1e7), rtol=1e-10)

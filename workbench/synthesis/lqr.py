@@ -100,8 +100,17 @@ def _stability(method, ev, solver, status):
         )
 
 
+#: Largest accepted relative residual of the Riccati equation (see :func:`riccati_residual`).
+RICCATI_RTOL = 1e-9
+
+
 def lqr_riccati(A: Any, B: Any, Q: Any, R: Any, N: Any | None = None) -> GainResult:
     """LQR gain from the algebraic Riccati equation (python-control :func:`control.lqr`).
+
+    python-control is asked for its scipy solver: with a cross term given (even zero),
+    its slycot path returned, on the 12-state chain with Q = kron(diag(1e7, 1e7, 1e6,
+    1e4), I3), a P with relative residual 4e-4 and a gain 0.1 % off; scipy's solver gives
+    2e-14 there. The residual is checked after every solve (``RICCATI_RTOL``).
 
     Parameters
     ----------
@@ -138,7 +147,7 @@ def lqr_riccati(A: Any, B: Any, Q: Any, R: Any, N: Any | None = None) -> GainRes
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            Kl, P, _E = ct.lqr(A, B, Q, R, N)
+            Kl, P, _E = ct.lqr(A, B, Q, R, N, method="scipy")
     except Exception as exc:
         raise synthesis_failure(
             method, "Riccati solve", f"{type(exc).__name__}: {exc}",
@@ -149,10 +158,15 @@ def lqr_riccati(A: Any, B: Any, Q: Any, R: Any, N: Any | None = None) -> GainRes
     P = np.asarray(P, dtype=float)
     ev = closed_loop_eigenvalues(A, B, K)
     _stability(method, ev, solver, "ok")
+    residual = riccati_residual(A, B, Q, R, N, P)
+    if not residual <= RICCATI_RTOL:
+        raise synthesis_failure(
+            method, "Riccati residual", f"relative residual {residual:.3g} > {RICCATI_RTOL:g}",
+            "the Riccati solution is inaccurate; rescale the weights Q, R", solver=solver, status="inaccurate",
+        )
     return GainResult(
         K=K, method=method, closed_loop_eigenvalues=ev, solver=solver, solver_status="ok",
-        info={"P": P, "riccati_residual_rel": riccati_residual(A, B, Q, R, N, P),
-              "time_s": time.perf_counter() - t0},
+        info={"P": P, "riccati_residual_rel": residual, "time_s": time.perf_counter() - t0},
     )
 
 
