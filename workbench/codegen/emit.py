@@ -1,0 +1,422 @@
+"""Emit the C library of one design: the math through CasADi, the glue through templates.
+
+Two layers, as acados_template does it:
+
+* the control law, :attr:`Controller.step <workbench.controllers.Controller.step>`, goes
+  through CasADi's own code generator (:class:`casadi.CodeGenerator`); the workbench never
+  writes a second copy of the law;
+* the glue (the public header, the guarded ``step`` wrapper, the example ``main.c``, the
+  ``Makefile``, ``CMakeLists.txt`` and ``README.md``) is rendered from jinja2 templates, all
+  from ONE description dict of the design (:func:`describe`), which is also written beside
+  the code as ``<name>.json``.
+
+Every C symbol is prefixed with the design's name (the CasADi-generated ones with
+``<name>_law``), so several designs link into one binary.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import keyword
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib.metadata import PackageNotFoundError, version
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import jinja2
+import numpy as np
+
+from ..controllers import (
+    COS_MIN,
+    N_MEAS,
+    STATUS_ATTITUDE,
+    STATUS_OK,
+    STATUS_THRUST,
+    T_MIN_FRACTION,
+)
+from ..errors import CodegenError
+from ..linearization import REF_SIZE
+from ..model import COMMAND_NAMES, THETA_SLICE
+
+__all__ = [
+    "MEAS_FIELDS",
+    "REF_FIELDS",
+    "STATUS_BAD_ARGUMENT",
+    "STATUS_CODES",
+    "STATUS_NONFINITE",
+    "CodegenResult",
+    "describe",
+    "generate_c",
+]
+
+#: Status of the C step when an input or an output is NaN or infinite (not a status of the
+#: CasADi Function, which has no such case: the C wrapper adds it).
+STATUS_NONFINITE = 3
+#: Returned by the C functions when a pointer argument is NULL (API misuse, not a status).
+STATUS_BAD_ARGUMENT = -1
+#: The status codes of the C API, by name; 0..2 are those of ``Controller.step``'s output.
+STATUS_CODES: Mapping[str, int] = {
+    "OK": STATUS_OK,
+    "THRUST": STATUS_THRUST,
+    "ATTITUDE": STATUS_ATTITUDE,
+    "NONFINITE": STATUS_NONFINITE,
+}
+
+#: Fields of ``<name>_meas``: (C name, length, meaning); concatenated they are ``meas``.
+MEAS_FIELDS: tuple[tuple[str, int, str], ...] = (
+    ("P", 3, "position [x, y, z], m, earth frame (z down)"),
+    ("V", 3, "velocity [u, v, w], m/s, earth frame (w down)"),
+    ("Theta", 3, "Euler angles [phi, theta, psi], rad (Z-Y-X, body to earth)"),
+    ("omega", 3, "body rates [p, q, r], rad/s"),
+)
+#: Fields of ``<name>_ref``: (C name, shape, meaning); concatenated (row major) they are ``ref``.
+REF_FIELDS: tuple[tuple[str, tuple[int, ...], str], ...] = (
+    ("P_d", (5, 3), "P_d[k][axis]: k-th time derivative of the position reference, m/s^k, k = 0..4"),
+    ("psi_d", (3,), "psi_d, psi_d', psi_d'': yaw reference and its derivatives, rad/s^k"),
+)
+
+_IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+_C_KEYWORDS = frozenset((
+    "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum",
+    "extern", "float", "for", "goto", "if", "inline", "int", "long", "register", "restrict", "return",
+    "short", "signed", "sizeof", "static", "struct", "switch", "typedef", "union", "unsigned", "void",
+    "volatile", "while", "_Bool", "_Complex", "_Imaginary",
+))
+_TEMPLATES = Path(__file__).with_name("templates")
+
+
+@dataclass(frozen=True)
+class CodegenResult:
+    """What :func:`generate_c` wrote.
+
+    Attributes
+    ----------
+    name : str
+        The C prefix of every symbol (``<name>_step``, ``<name>_state``, ...).
+    out_dir : Path
+        The directory the files are in.
+    files : Mapping[str, Path]
+        Every file written, by role: ``header``, ``source`` (the guarded API), ``law_source``
+        and ``law_header`` (CasADi-generated), ``example`` (``main.c``), ``example_input``
+        (a short CSV for it), ``makefile``, ``cmake``, ``readme``, ``manifest`` (the
+        description as JSON).
+    description : Mapping[str, Any]
+        The one description dict every template was rendered from (see :func:`describe`).
+    """
+
+    name: str
+    out_dir: Path
+    files: Mapping[str, Path]
+    description: Mapping[str, Any] = field(repr=False)
+
+    @property
+    def paths(self) -> tuple[Path, ...]:
+        """Every file written, in a stable order."""
+        return tuple(self.files.values())
+
+    @property
+    def sources(self) -> tuple[Path, ...]:
+        """The C sources of the library (without the example)."""
+        return (self.files["source"], self.files["law_source"])
+
+
+# ----------------------------------------------------------------------------- helpers
+def _check_name(name: str) -> str:
+    if not isinstance(name, str) or _IDENTIFIER.fullmatch(name) is None:
+        raise CodegenError(
+            f"the C prefix must be an identifier [A-Za-z][A-Za-z0-9_]* (it prefixes every C "
+            f"symbol), got {name!r}"
+        )
+    if name in _C_KEYWORDS or keyword.iskeyword(name):
+        raise CodegenError(f"the C prefix must not be a C or Python keyword, got {name!r}")
+    return name
+
+
+def _macro(prefix: str, label: str) -> str:
+    """``'P_sigma[0]'`` -> ``'P_SIGMA_0'``: a macro-safe upper-case suffix."""
+    return prefix + re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_").upper()
+
+
+def _macros(prefix: str, labels, what: str) -> list[str]:
+    macros = [_macro(prefix, s) for s in labels]
+    if len(set(macros)) != len(macros):
+        dup = sorted({m for m in macros if macros.count(m) > 1})
+        raise CodegenError(f"the {what} names {list(labels)} map to clashing C macros {dup}; rename them")
+    return macros
+
+
+def _c_double(value: float) -> str:
+    """A C double literal that round-trips exactly (Python's ``repr`` is shortest-exact)."""
+    v = float(value)
+    if not np.isfinite(v):
+        raise CodegenError(f"expected a finite number to bake into the C code, got {v!r}")
+    text = repr(v)
+    return text if any(c in text for c in ".eE") else text + ".0"
+
+
+def _sha256_file(path: str | None) -> str | None:
+    if path is None:
+        return None
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def _law_function(step: ca.Function, law_name: str) -> ca.Function:
+    """``step`` under the C name ``law_name``: the same SX graph, traced once more.
+
+    The public C API owns ``<name>_step``, the name CasADi would give the Function, so the
+    generated math is named ``<name>_law``. Evaluating an SX Function on its own symbolic
+    inputs returns its expression graph, so the algorithm is the Function's, not a copy.
+    """
+    sym = step.sx_in()
+    return ca.Function(law_name, sym, step.call(sym), step.name_in(), step.name_out(), {"cse": True})
+
+
+def _check_layout(step: ca.Function, controller) -> None:
+    expected = {
+        "state": controller.n_state, "meas": N_MEAS, "ref": REF_SIZE,
+    }
+    if controller.state_names[0] != "T_m":
+        raise CodegenError(
+            f"expected the thrust T_m as controller state 0 (the thrust guard), got {controller.state_names[0]!r}"
+        )
+    if step.n_in() != 3 or step.name_in() != ["state", "meas", "ref"]:
+        raise CodegenError(f"expected step(state, meas, ref), got inputs {step.name_in()}")
+    if step.name_out() != ["u_c", "state_next", "aux", "status"]:
+        raise CodegenError(f"expected outputs (u_c, state_next, aux, status), got {step.name_out()}")
+    for i, (label, n) in enumerate(expected.items()):
+        sp = step.sparsity_in(i)
+        if sp.shape != (n, 1) or not sp.is_dense():
+            raise CodegenError(f"step input {label!r} must be a dense {n}x1 vector, got {sp.dim()}")
+    sizes = {"u_c": len(COMMAND_NAMES), "state_next": controller.n_state, "aux": len(controller.aux_names), "status": 1}
+    for i, (label, n) in enumerate(sizes.items()):
+        sp = step.sparsity_out(i)
+        if sp.shape != (n, 1) or not sp.is_dense():
+            raise CodegenError(f"step output {label!r} must be a dense {n}x1 vector, got {sp.dim()}")
+
+
+# ----------------------------------------------------------------------------- description
+def describe(design, *, name: str | None = None) -> dict[str, Any]:
+    """The one description of a design that every template is rendered from.
+
+    Plain data (strings, numbers, lists, dicts), so it is also written as ``<name>.json``.
+    :func:`generate_c` adds what only the CasADi Function knows: ``work`` (its work-vector
+    sizes), ``n_instructions`` and ``law_sha256`` (of the generated file).
+
+    Parameters
+    ----------
+    design : Design
+        A design from :func:`workbench.designs.load_design`.
+    name : str, optional
+        The C prefix; the design's name by default.
+    """
+    name = _check_name(design.name if name is None else name)
+    ctrl = design.controller
+    af = design.airframe
+    NAME = name.upper()
+    try:
+        wb_version = version("workbench")
+    except PackageNotFoundError:  # pragma: no cover - running from a source tree
+        wb_version = "unknown"
+    law = f"{name}_law"
+    x0 = np.asarray(ctrl.initial_state(), dtype=float)
+    if x0.shape != (ctrl.n_state,):
+        raise CodegenError(f"initial_state() must have length n_state = {ctrl.n_state}, got {x0.shape}")
+    source = design.source
+    return {
+        "name": name,
+        "NAME": NAME,
+        "design": design.name,
+        "description": design.spec.description or "",
+        "design_source": None if source is None else str(source),
+        "design_sha256": _sha256_file(source),
+        "law_function": law,
+        "step_function": ctrl.step.name(),
+        "sample_time": float(design.sample_time),
+        "sample_time_c": _c_double(design.sample_time),
+        "airframe": {
+            "name": af.name,
+            "content_hash": af.content_hash(),
+            "source": None if af.source is None else str(af.source),
+            "mass": float(af.mass),
+            "gravity": float(af.gravity),
+        },
+        "thrust_min": T_MIN_FRACTION * af.mass * af.gravity,
+        "thrust_min_c": _c_double(T_MIN_FRACTION * af.mass * af.gravity),
+        "thrust_min_fraction": T_MIN_FRACTION,
+        "cos_min": COS_MIN,
+        "cos_min_c": _c_double(COS_MIN),
+        "meas_index_phi": THETA_SLICE.start,  # the attitude guard reads phi and theta
+        "meas_index_theta": THETA_SLICE.start + 1,
+        "status": dict(STATUS_CODES),
+        "bad_argument": STATUS_BAD_ARGUMENT,
+        "n_state": ctrl.n_state,
+        "n_meas": N_MEAS,
+        "n_ref": REF_SIZE,
+        "n_u": len(COMMAND_NAMES),
+        "n_aux": len(ctrl.aux_names),
+        "state_names": list(ctrl.state_names),
+        "state_macros": _macros(f"{NAME}_STATE_", ctrl.state_names, "state"),
+        "initial_state": [float(v) for v in x0],
+        "initial_state_c": [_c_double(v) for v in x0],
+        "aux_names": list(ctrl.aux_names),
+        "aux_macros": _macros(f"{NAME}_AUX_", ctrl.aux_names, "aux"),
+        "u_names": list(COMMAND_NAMES),
+        "u_macros": _macros(f"{NAME}_U_", COMMAND_NAMES, "command"),
+        "meas_fields": [{"name": n, "size": k, "doc": d} for n, k, d in MEAS_FIELDS],
+        "ref_fields": [{"name": n, "shape": list(s), "size": int(np.prod(s)), "doc": d} for n, s, d in REF_FIELDS],
+        "actuator_limits": None if ctrl.actuator_lower is None else {
+            "lower": [float(v) for v in ctrl.actuator_lower],
+            "upper": [float(v) for v in ctrl.actuator_upper],
+        },
+        "workbench_version": wb_version,
+        "casadi_version": ca.__version__,
+        "files": {
+            "header": f"{name}.h",
+            "source": f"{name}.c",
+            "law_source": f"{law}.c",
+            "law_header": f"{law}.h",
+            "example": "main.c",
+            "example_input": "example_input.csv",
+            "makefile": "Makefile",
+            "cmake": "CMakeLists.txt",
+            "readme": "README.md",
+            "manifest": f"{name}.json",
+        },
+        "libraries": {"static": f"lib{name}.a", "shared": f"lib{name}.so", "example": f"{name}_example"},
+        "flags": {
+            "std": ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror"],
+            "optimize": ["-O2", "-ffp-contract=off"],
+            # CasADi's generated functions keep the uniform signature (arg, res, iw, w, mem)
+            # and do not use iw, w or mem when the law needs no work vectors; that file only.
+            "law_extra": ["-Wno-unused-parameter"],
+        },
+    }
+
+
+# ----------------------------------------------------------------------------- templates
+def _environment() -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(_TEMPLATES)),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        autoescape=False,
+    )
+    env.filters["c_string"] = lambda s: json.dumps("" if s is None else str(s))
+    env.filters["c_comment"] = lambda s: ("" if s is None else str(s)).replace("*/", "* /")
+    return env
+
+
+_RENDERED = {
+    "header": "header.h.j2",
+    "source": "glue.c.j2",
+    "example": "main.c.j2",
+    "makefile": "Makefile.j2",
+    "cmake": "CMakeLists.txt.j2",
+    "readme": "README.md.j2",
+}
+
+
+def _example_rows(desc: Mapping[str, Any], n: int = 50) -> str:
+    """Hover at the origin with a gentle yaw reference: one CSV row per sample."""
+    Ts = desc["sample_time"]
+    header = [f"meas_{i}" for i in range(desc["n_meas"])] + [f"ref_{i}" for i in range(desc["n_ref"])]
+    lines = [",".join(header)]
+    for k in range(n):
+        t = k * Ts
+        meas = np.zeros(desc["n_meas"])
+        ref = np.zeros(desc["n_ref"])
+        ref[15:18] = [0.1 * np.sin(t), 0.1 * np.cos(t), -0.1 * np.sin(t)]  # psi_d, psi_d', psi_d''
+        lines.append(",".join(repr(float(v)) for v in np.concatenate([meas, ref])))
+    return "\n".join(lines) + "\n"
+
+
+# ----------------------------------------------------------------------------- entry point
+def generate_c(design, out_dir: str | PathLike[str], *, name: str | None = None) -> CodegenResult:
+    """Write the C99 library of ``design`` into ``out_dir``.
+
+    The math is ``design.controller.step`` through :class:`casadi.CodeGenerator`; the API,
+    header, example and build files come from the templates in ``codegen/templates``, all
+    rendered from :func:`describe`. Gains and airframe parameters are constants of the
+    CasADi graph, so changing the airframe and calling this again is all a new airframe
+    takes. The design is not modified.
+
+    Parameters
+    ----------
+    design : Design
+        From :func:`workbench.designs.load_design` (optionally with another airframe).
+    out_dir : path
+        Created if missing; the files listed in :attr:`CodegenResult.files` are overwritten.
+    name : str, optional
+        C prefix of every symbol; the design's name by default.
+
+    Returns
+    -------
+    CodegenResult
+
+    Raises
+    ------
+    CodegenError
+        The prefix is not an identifier, the Function has an unexpected layout, or a file
+        cannot be written.
+    """
+    desc = describe(design, name=name)
+    step = design.controller.step
+    _check_layout(step, design.controller)
+    law = _law_function(step, desc["law_function"])
+    desc["work"] = {
+        "sz_arg": int(law.sz_arg()), "sz_res": int(law.sz_res()), "sz_iw": int(law.sz_iw()), "sz_w": int(law.sz_w()),
+    }
+    desc["n_instructions"] = int(law.n_instructions())
+
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CodegenError(f"cannot create the output directory {out}: {exc}") from exc
+    for other in out.glob("*.json"):
+        try:
+            prev = json.loads(other.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        ours = isinstance(prev, dict) and prev.get("files", {}).get("manifest") == other.name
+        if ours and prev.get("name") != desc["name"]:
+            raise CodegenError(
+                f"{out} holds the generated code of {prev.get('name')!r} (its Makefile, main.c and README "
+                f"would be overwritten); expected one directory per design, got a second one, {desc['name']!r}"
+            )
+    files = {role: out / fname for role, fname in desc["files"].items()}
+
+    try:
+        # CasADi: <law>.c and <law>.h; every internal symbol behind the <law>_ prefix.
+        opts = {"with_header": True, "prefix": desc["law_function"], "verbose": False}
+        cg = ca.CodeGenerator(desc["files"]["law_source"], opts)
+        cg.add(law)
+        cg.generate(str(out) + "/")
+    except RuntimeError as exc:
+        raise CodegenError(f"CasADi could not generate C code for {desc['law_function']}: {exc}") from exc
+    for role in ("law_source", "law_header"):
+        if not files[role].is_file():
+            raise CodegenError(f"CasADi did not write the expected {files[role]}")
+    desc["law_sha256"] = hashlib.sha256(files["law_source"].read_bytes()).hexdigest()
+
+    env = _environment()
+    try:
+        for role, template in _RENDERED.items():
+            files[role].write_text(env.get_template(template).render(d=desc), encoding="utf-8")
+        files["example_input"].write_text(_example_rows(desc), encoding="utf-8")
+        files["manifest"].write_text(json.dumps(desc, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise CodegenError(f"cannot write the generated files into {out}: {exc}") from exc
+    except jinja2.TemplateError as exc:  # a bug in a template, not in the user's input
+        raise CodegenError(f"template {getattr(exc, 'name', '?')} failed to render: {exc}") from exc
+    return CodegenResult(name=desc["name"], out_dir=out, files=files, description=desc)
