@@ -18,7 +18,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/workbench inspect models/jiang2019.yaml
+	$(BIN)/workbench compare designs/jiang2019/study.yaml -o reports/jiang2019
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -n 2 -q

@@ -366,5 +366,5 @@ def load_airframe(path: str | PathLike[str]) -> Airframe:
         content does not match the schema (see :func:`airframe_from_dict`).
     """
     source = str(path)
-    data = read_yaml_file(path, "an airframe")
+    data = read_yaml_file(path, "airframe")
     return airframe_from_dict(data, source=source)

@@ -41,6 +41,41 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return 0 if result.passed else 1
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from .report import write_study_report
+    from .study import load_study, run_study
+
+    study = load_study(args.study)
+    total = len(study.design_paths)
+    with tqdm(total=total, desc="designs", unit="design", disable=args.quiet) as bar:
+
+        def progress(index, total, name, stage):
+            bar.set_postfix_str(f"{name}: {stage}")
+            if stage in ("done", "failed"):
+                bar.update(1)
+
+        result = run_study(study, progress=progress)
+    report = write_study_report(result, args.output, series_every=args.series_every)
+    print(result.to_text())
+    print(f"\nreport: {report.index}")
+    return 0
+
+
+def _cmd_codegen(args: argparse.Namespace) -> int:
+    from .codegen import build_c, generate_c
+    from .designs import load_design
+
+    design = load_design(args.design)
+    result = generate_c(design, args.output, name=args.name)
+    for role, path in sorted(result.files.items()):
+        print(f"{role:14s} {path}")
+    if args.build:
+        print(f"{'library':14s} {build_c(args.output)}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="workbench",
@@ -58,6 +93,20 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("design", type=Path, help="design YAML file (designs/**.yaml)")
     p.add_argument("--json", action="store_true", help="print the checks as JSON")
     p.set_defaults(func=_cmd_verify)
+
+    p = sub.add_parser("compare", help="simulate the designs of a study and write an HTML report")
+    p.add_argument("study", type=Path, help="study YAML file (designs/**/study.yaml)")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="report directory")
+    p.add_argument("--series-every", type=int, default=10, metavar="K", help="keep every K-th sample in the time series files (default 10)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("codegen", help="emit the C99 library of a design's controller")
+    p.add_argument("design", type=Path, help="design YAML file")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="output directory")
+    p.add_argument("--name", help="C symbol prefix (default: the design's name)")
+    p.add_argument("--build", action="store_true", help="also compile the shared library (gcc)")
+    p.set_defaults(func=_cmd_codegen)
     return parser
 
 

@@ -264,11 +264,12 @@ class Frozen(BaseModel):
 
 
 def read_yaml_file(path: str | PathLike[str], what: str) -> Any:
-    """Read and parse a YAML file; ``what`` names the kind of file in messages."""
+    """Read and parse a YAML file; ``what`` names the kind of file (``"airframe"``)."""
     source = str(path)
     p = Path(path)
+    article = "an" if what[:1].lower() in "aeiou" else "a"
     if p.is_dir():
-        raise ConfigError(f"expected {what} YAML file, found a directory", file=source)
+        raise ConfigError(f"expected {article} {what} YAML file, found a directory", file=source)
     if not p.exists():
         raise ConfigError(f"file not found; expected an existing {what} YAML file", file=source)
     try:

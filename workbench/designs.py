@@ -358,7 +358,7 @@ def design_from_spec(spec: DesignSpec, airframe: Airframe, *, source: str = "<de
 
 def load_spec(path: str | PathLike[str]) -> DesignSpec:
     """Read and validate a design file (no synthesis)."""
-    return validate(DesignSpec, read_yaml_file(path, "a design"), str(path))
+    return validate(DesignSpec, read_yaml_file(path, "design"), str(path))
 
 
 def load_design(path: str | PathLike[str], *, airframe: Airframe | None = None) -> Design:

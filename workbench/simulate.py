@@ -464,22 +464,24 @@ class SimResult:
             "timing": self.timing,
         }
 
-    def to_csv(self, path: str | PathLike[str]) -> None:
-        """Write one row per sample time (N+1 rows).
+    def to_csv(self, path: str | PathLike[str], *, every: int = 1) -> None:
+        """Write one row per sample time (N+1 rows), or every ``every``-th sample.
 
         The first line is ``# `` followed by :meth:`metadata` as JSON; the second is the
         header. Per-step columns (u, aux, wind, status, health) are empty (NaN) in the last
         row. Read back with e.g. ``pandas.read_csv(path, comment="#")``.
         """
         names, data = self._columns()
+        data = data[:: _every(every)]
         with open(path, "w", newline="") as fh:
             fh.write("# " + json.dumps(self.metadata(), default=_json_default) + "\n")
             writer = csv.writer(fh)
             writer.writerow(names)
             np.savetxt(fh, data, delimiter=",", fmt="%.17g")
 
-    def to_mat(self, path: str | PathLike[str]) -> None:
-        """Write a MATLAB ``.mat`` file (:func:`scipy.io.savemat`).
+    def to_mat(self, path: str | PathLike[str], *, every: int = 1) -> None:
+        """Write a MATLAB ``.mat`` file (:func:`scipy.io.savemat`, compressed), with every
+        ``every``-th sample (per-step arrays are taken at the same steps).
 
         Variables: ``t`` (column), ``x``, ``u``, ``ref``, ``aux``, ``wind``, ``status``,
         ``health``, ``controller_state`` (one row per sample), the name lists
@@ -490,16 +492,17 @@ class SimResult:
         from scipy.io import savemat
 
         cell = lambda names: np.array(list(names), dtype=object)
+        k = _every(every)
         data = {
             "design": self.design,
-            "t": self.t.reshape(-1, 1),
-            "x": self.x,
-            "u": self.u,
-            "ref": self.ref,
-            "aux": self.aux,
-            "wind": self.wind,
-            "status": self.status.astype(float).reshape(-1, 1),
-            "health": self.health.astype(float).reshape(-1, 1),
+            "t": self.t[::k].reshape(-1, 1),
+            "x": self.x[::k],
+            "u": self.u[::k],
+            "ref": self.ref[::k],
+            "aux": self.aux[::k],
+            "wind": self.wind[::k],
+            "status": self.status[::k].astype(float).reshape(-1, 1),
+            "health": self.health[::k].astype(float).reshape(-1, 1),
             "state_names": cell(self.state_names),
             "ref_names": cell(REF_NAMES),
             "command_names": cell(COMMAND_NAMES),
@@ -510,9 +513,15 @@ class SimResult:
             "settings": _matlab(self.settings),
         }
         if self.controller_state is not None:
-            data["controller_state"] = self.controller_state
+            data["controller_state"] = self.controller_state[::k]
             data["controller_state_names"] = cell(self.controller_state_names)
-        savemat(str(path), data, oned_as="column")
+        savemat(str(path), data, oned_as="column", do_compression=True)
+
+
+def _every(every: int) -> int:
+    if not isinstance(every, int) or every < 1:
+        raise SimulationError(f"every must be a positive integer, found {every!r}")
+    return every
 
 
 def _json_default(o):

@@ -338,7 +338,7 @@ def load_study(path: str | PathLike[str]) -> Study:
         negative ``scenario.duration`` or an unknown key come from the schema.
     """
     source = str(path)
-    spec = validate(StudySpec, read_yaml_file(path, "a study"), source)
+    spec = validate(StudySpec, read_yaml_file(path, "study"), source)
     return study_from_spec(spec, base=Path(path).parent, source=source)
 
 

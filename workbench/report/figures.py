@@ -118,6 +118,23 @@ def fig_position(runs):
     return _timeplot(runs, "Position (cf. Fig. 4)", ["x", "y", "z"], _states([0, 1, 2]), _ref_position, " (m)")
 
 
+def fig_position_error(runs):
+    """||P - P_d|| per design (the integrand of Table 2's RMS index), log scale."""
+    runs = _runs_with_results(runs)
+    fig, ax = plt.subplots(figsize=(9, 3.2))
+    for run in runs:
+        res = run.result
+        t, err = _cut(res, np.asarray(res.position_error_norm).reshape(-1, 1), np.asarray(res.t))
+        ax.semilogy(t, np.maximum(err[:, 0], 1e-6), lw=0.9, label=run.name)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("||P - P_d|| (m)")
+    ax.set_title("Position tracking error (the integrand of Table 2)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, ncol=3)
+    fig.tight_layout()
+    return fig
+
+
 def fig_velocity(runs):
     return _timeplot(runs, "Velocity, earth frame (cf. Fig. 5)", ["u", "v", "w"], _states([3, 4, 5]), _ref_velocity, " (m/s)")
 
@@ -149,6 +166,7 @@ FIGURES = (
     ("wind", "Wind disturbance d_wind (Fig. 2)", fig_wind),
     ("trajectory_3d", "3-D trajectory (Fig. 3)", fig_trajectory_3d),
     ("position", "Position against the reference (Fig. 4)", fig_position),
+    ("position_error", "Position tracking error ||P - P_d||", fig_position_error),
     ("velocity", "Velocity (Fig. 5)", fig_velocity),
     ("angles", "Euler angles (Fig. 6)", fig_angles),
     ("rates", "Angular rates (Fig. 7)", fig_rates),

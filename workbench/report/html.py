@@ -54,15 +54,32 @@ def _version() -> str:
         return "unknown"
 
 
-def write_study_report(study_result, out_dir: str | Path) -> Report:
+def _flatten(prefix: str, value, rows: list) -> None:
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _flatten(f"{prefix}.{k}" if prefix else str(k), v, rows)
+    else:
+        rows.append((prefix, _fmt(value) if not isinstance(value, (list, tuple)) else str(list(value))))
+
+
+def _scenario_rows(study) -> list[tuple[str, str]]:
+    rows: list = [("study file", study.source), ("airframe", f"{study.airframe.name} ({study.airframe.source})")]
+    _flatten("", study.scenario.settings(), rows)
+    return rows
+
+
+def write_study_report(study_result, out_dir: str | Path, *, series_every: int = 10) -> Report:
     """Write the report of a study run into ``out_dir`` (created if needed).
 
     Parameters
     ----------
     study_result : StudyResult
-        From :func:`workbench.study.run_study`: ``.study`` (with ``.name``,
-        ``.scenario_table()`` and ``.table2``), ``.runs`` (each with ``name``, ``design``,
-        ``verification``, ``result``, ``metrics``, ``error``).
+        From :func:`workbench.study.run_study`: ``.study`` and ``.entries`` (each with
+        ``name``, ``design``, ``verification``, ``result``, ``metrics``, ``error``).
+    out_dir : path
+    series_every : int
+        The time series files keep every ``series_every``-th sample (default 10: 100 Hz
+        at Ts = 1 ms; 1 keeps every sample). Metrics and figures use every sample.
     """
     out = Path(out_dir)
     try:
@@ -70,20 +87,22 @@ def write_study_report(study_result, out_dir: str | Path) -> Report:
     except OSError as exc:
         raise ConfigError(f"cannot create the report directory: {exc.strerror}", file=str(out)) from exc
     study = study_result.study
-    runs = list(study_result.runs)
-    table2 = dict(getattr(study, "table2", {}) or {})
+    runs = list(study_result.entries)
+    table2 = dict(study.published)
 
     series = []
     for run in runs:
         if run.result is not None:
-            series.append(run.result.to_csv(out / f"{run.name}.csv"))
-            series.append(run.result.to_mat(out / f"{run.name}.mat"))
+            for ext, writer in (("csv", run.result.to_csv), ("mat", run.result.to_mat)):
+                path = out / f"{run.name}.{ext}"
+                writer(path, every=series_every)
+                series.append(path)
 
     metric_dicts = [(run.name, run.metrics.to_dict() if run.metrics is not None else {}) for run in runs]
     keys: list[str] = []
     for _, m in metric_dicts:
         for k, v in m.items():
-            if k not in keys and (isinstance(v, (int, float, bool)) or v is None):
+            if k not in keys and k not in ("diverged", "divergence_time") and (isinstance(v, (int, float)) or v is None):
                 keys.append(k)
     metrics_csv = out / "metrics.csv"
     with metrics_csv.open("w", newline="") as fh:
@@ -104,11 +123,11 @@ def write_study_report(study_result, out_dir: str | Path) -> Report:
         rms_rows.append(
             dict(
                 name=run.name,
-                rms=_fmt(m.get("rms_position")),
+                rms=_fmt(m.get("rms_position_error")),
                 table2=_fmt(table2.get(run.name)),
-                rms_window=_fmt(m.get("rms_position_window")),
+                rms_window=_fmt(m.get("rms_position_error_window")),
                 max_error=_fmt(m.get("max_position_error")),
-                yaw_rms=_fmt(m.get("rms_yaw")),
+                yaw_rms=_fmt(m.get("rms_yaw_error")),
                 diverged=bool(run.result is not None and run.result.diverged) or bool(run.error),
                 status=status,
             )
@@ -130,7 +149,7 @@ def write_study_report(study_result, out_dir: str | Path) -> Report:
         title=f"Study {study.name}",
         version=_version(),
         generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-        scenario=[(k, _fmt(v)) for k, v in study.scenario_table()],
+        scenario=_scenario_rows(study),
         rms_rows=rms_rows,
         table2_note=(
             "Table 2 of the paper is shown for comparison only: the model is implemented literally "
