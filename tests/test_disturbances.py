@@ -22,6 +22,8 @@ from workbench.disturbances import (
     WindModel,
     random_delta,
 )
+from tests.conftest import ROOT
+from workbench.airframe import load_airframe
 from workbench.errors import ConfigError
 
 # --------------------------------------------------------------------------- matrices
@@ -279,3 +281,22 @@ def test_wind_bad_sample_arguments(args, match):
 def test_euler_needs_small_step():
     with pytest.raises(ConfigError, match="2 tau_c"):
         WindModel(discretisation="euler").samples(10, 6.5, seed=0)
+
+
+def test_parametric_lumped_disturbance_equals_fixed():
+    """The campaign form of Eq. (37) (Delta, B_wind, airframe numbers as inputs) equals the
+    fixed one, on both airframes."""
+    from workbench.disturbances import lumped_disturbance_parametric
+    from workbench.model import airframe_parameters
+
+    rng = np.random.default_rng(3)
+    for path in (ROOT / "models" / "jiang2019.yaml", ROOT / "tests" / "data" / "coupled.yaml"):
+        af = load_airframe(path)
+        lump = LumpedDisturbance.random(af, rng)
+        f = lumped_disturbance_parametric(14)
+        for _ in range(3):
+            x, w = rng.normal(size=14), rng.normal(size=2)
+            a = lump.evaluate(x, w)
+            b = [np.asarray(v).ravel() for v in f(x, w, lump.parameters, airframe_parameters(af))]
+            np.testing.assert_allclose(b[0], a[0], rtol=1e-12, atol=1e-14)
+            np.testing.assert_allclose(b[1], a[1], rtol=1e-12, atol=1e-14)

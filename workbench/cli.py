@@ -76,6 +76,31 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from .montecarlo import rerun_sample, run_campaign
+
+    if args.rerun is not None:
+        from .report import write_study_report
+
+        result = rerun_sample(args.study, args.seed, args.rerun, designs=args.design or None)
+        report = write_study_report(result, args.output)
+        print(result.to_text())
+        print(f"\nsample {args.rerun} (seed {args.seed}) re-run alone; report: {report.index}")
+        return 0
+    if args.samples is None:
+        raise ConfigError("--samples N is required (or --rerun ID to re-run one sample)")
+    from .report.robustness import write_robustness_report
+
+    campaign = run_campaign(
+        args.study, args.samples, args.output, seed=args.seed, workers=args.workers,
+        scheduler=args.scheduler, progress=not args.quiet,
+    )
+    index = write_robustness_report(campaign)
+    print(campaign.to_text())
+    print(f"\nrows: {campaign.directory / 'samples.csv'}\nreport: {index}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="workbench",
@@ -107,6 +132,18 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--name", help="C symbol prefix (default: the design's name)")
     p.add_argument("--build", action="store_true", help="also compile the shared library (gcc)")
     p.set_defaults(func=_cmd_codegen)
+
+    p = sub.add_parser("montecarlo", help="robustness campaign over uncertainty, wind and airframe")
+    p.add_argument("study", type=Path, help="study YAML file (its montecarlo section sets the draws)")
+    p.add_argument("--samples", type=int, metavar="N", help="number of samples")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="campaign seed (default 0)")
+    p.add_argument("--workers", type=int, metavar="W", help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--rerun", type=int, metavar="ID", help="re-run sample ID alone (full time series and report)")
+    p.add_argument("--design", action="append", metavar="NAME", help="with --rerun: only this design (repeatable)")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="campaign directory")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_montecarlo)
     return parser
 
 

@@ -40,7 +40,10 @@ __all__ = [
     "FEET",
     "PAPER_DELTA",
     "LumpedDisturbance",
+    "N_DISTURBANCE_PARAMETERS",
     "WindModel",
+    "disturbance_parameters",
+    "lumped_disturbance_parametric",
     "random_delta",
 ]
 
@@ -115,6 +118,45 @@ def _matrix(value, shape: tuple[int, int], what: str) -> np.ndarray:
     return arr
 
 
+def _lumped(x, dw, delta, b_wind, mass, Jinv):
+    """Eq. (37) and the definitions after Eq. (11): (Delta_F, Delta_M) at state x, wind dw."""
+    V, Theta, omega = x[3:6], x[6:9], x[9:12]
+    FM = delta @ ca.vertcat(V, Theta, omega) + b_wind @ dw
+    return rotation_matrix(Theta) @ FM[0:3] / mass, Jinv @ FM[3:6]
+
+
+#: Length of the disturbance parameters of :func:`lumped_disturbance_parametric`:
+#: Delta (6x9) and B_wind (6x2), both column-major.
+N_DISTURBANCE_PARAMETERS = 54 + 12
+
+
+def lumped_disturbance_parametric(nx: int = 14) -> ca.Function:
+    """Eq. (37) with Delta, B_wind and the airframe numbers as inputs (for campaigns).
+
+    ``(x, d_wind, q, p) -> (Delta_F, Delta_M)`` where ``q = [vec(Delta); vec(B_wind)]``
+    (column-major, :data:`N_DISTURBANCE_PARAMETERS` entries) and ``p`` the airframe
+    parameters of :data:`workbench.model.PARAMETER_NAMES`. Equals
+    :meth:`LumpedDisturbance.function` at the same numbers.
+    """
+    from .model import PARAMETER_NAMES, unpack_parameters
+
+    x = ca.SX.sym("x", nx)
+    dw = ca.SX.sym("d_wind", 2)
+    q = ca.SX.sym("q", N_DISTURBANCE_PARAMETERS)
+    p = ca.SX.sym("p", len(PARAMETER_NAMES))
+    prm = unpack_parameters(p)
+    dF, dM = _lumped(x, dw, ca.reshape(q[0:54], 6, 9), ca.reshape(q[54:66], 6, 2), prm["mass"], ca.inv(prm["J"]))
+    return ca.Function(
+        "lumped_disturbance_parametric", [x, dw, q, p], [dF, dM],
+        ["x", "d_wind", "q", "p"], ["Delta_F", "Delta_M"],
+    )
+
+
+def disturbance_parameters(delta, b_wind) -> np.ndarray:
+    """``q = [vec(Delta); vec(B_wind)]`` (column-major) for :func:`lumped_disturbance_parametric`."""
+    return np.concatenate([np.asarray(delta, float).ravel(order="F"), np.asarray(b_wind, float).ravel(order="F")])
+
+
 @dataclass(frozen=True, eq=False)
 class LumpedDisturbance:
     """The lumped disturbances of Eq. (37) for one airframe, as a CasADi Function.
@@ -182,17 +224,18 @@ class LumpedDisturbance:
         if nx not in self._cache:
             x = ca.SX.sym("x", nx)
             dw = ca.SX.sym("d_wind", 2)
-            V, Theta, omega = x[3:6], x[6:9], x[9:12]
-            FM = ca.DM(self.delta) @ ca.vertcat(V, Theta, omega) + ca.DM(self.b_wind) @ dw
-            m = self.airframe.mass
             Jinv = ca.DM(np.linalg.inv(self.airframe.inertia_matrix))
-            dF = rotation_matrix(Theta) @ FM[0:3] / m
-            dM = Jinv @ FM[3:6]
+            dF, dM = _lumped(x, dw, ca.DM(self.delta), ca.DM(self.b_wind), self.airframe.mass, Jinv)
             self._cache[nx] = ca.Function(
                 "lumped_disturbance", [x, dw], [dF, dM],
                 ["x", "d_wind"], ["Delta_F", "Delta_M"],
             )
         return self._cache[nx]
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """``q`` of :func:`lumped_disturbance_parametric` for this Delta and B_wind."""
+        return disturbance_parameters(self.delta, self.b_wind)
 
     def evaluate(self, x, d_wind) -> tuple[np.ndarray, np.ndarray]:
         """``(Delta_F, Delta_M)`` (3, 3) at one state ``x`` (12 or 14) and wind (2)."""

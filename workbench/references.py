@@ -342,6 +342,10 @@ class SymbolicReference:
 
     def summary(self) -> dict:
         """Name, description, settings and the four expressions (strings), for reports."""
+        return dict(self._summary)
+
+    @cached_property
+    def _summary(self) -> dict:
         return {
             "name": self.name,
             "description": self.description,

@@ -99,10 +99,10 @@ from .controllers import (
     T_MIN_FRACTION,
     Controller,
 )
-from .disturbances import LumpedDisturbance, WindModel
+from .disturbances import N_DISTURBANCE_PARAMETERS, LumpedDisturbance, WindModel, lumped_disturbance_parametric
 from .errors import SimulationError
 from .linearization import REF_SIZE, FeedbackLinearization
-from .model import COMMAND_NAMES, HeliModel
+from .model import COMMAND_NAMES, PARAMETER_NAMES, HeliModel, airframe_parameters, unpack_parameters
 
 __all__ = [
     "BACKENDS",
@@ -564,6 +564,13 @@ class ClosedLoop:
         RK4 steps per controller sample.
     divergence_bound : float
         Position-error bound, m (health code 2).
+    parametric : bool
+        Make the plant's numbers an input ``plant`` of the step and the rollout: the airframe
+        parameters (:data:`workbench.model.PARAMETER_NAMES`) followed by Delta and B_wind
+        (:func:`workbench.disturbances.disturbance_parameters`), so that one compiled loop
+        serves every perturbed plant of a campaign. ``airframe`` and ``disturbance`` then
+        only give the default value :attr:`plant_parameters`. The controller is unchanged:
+        it is designed for its own airframe.
 
     Notes
     -----
@@ -578,18 +585,25 @@ class ClosedLoop:
     flapping: bool = True
     substeps: int = 1
     divergence_bound: float = 100.0
+    parametric: bool = False
     _built: dict = field(default_factory=dict, init=False, repr=False)
 
     @classmethod
-    def for_scenario(cls, design, scenario: Scenario, *, airframe: Airframe | None = None) -> ClosedLoop:
+    def for_scenario(cls, design, scenario: Scenario, *, airframe: Airframe | None = None,
+                     parametric: bool = False) -> ClosedLoop:
         """The closed loop of ``design`` (a Design or a Controller) in ``scenario``'s plant."""
         controller, af = _controller_and_airframe(design, airframe)
         scenario.resolve_sample_time(controller.sample_time)
         return cls(
             controller=controller, airframe=af, disturbance=scenario.lumped(af),
             flapping=scenario.flapping, substeps=scenario.substeps,
-            divergence_bound=scenario.divergence_bound,
+            divergence_bound=scenario.divergence_bound, parametric=parametric,
         )
+
+    @cached_property
+    def plant_parameters(self) -> np.ndarray:
+        """The ``plant`` input of a parametric loop for its own airframe and disturbance."""
+        return plant_parameters(self.airframe, self.disturbance)
 
     # ------------------------------------------------------------------ sizes
     @cached_property
@@ -653,19 +667,35 @@ class ClosedLoop:
         are frozen (module docstring).
         """
         nx, nc = self.nx, self.controller.n_state
-        f = self.plant.dynamics
-        lump = self.disturbance.function(nx)
-        thrust = self.plant.thrust
         x = ca.MX.sym("x", nx)
         cs = ca.MX.sym("ctrl_state", nc)
         ref = ca.MX.sym("ref", REF_SIZE)
         wind = ca.MX.sym("wind", 2)
         u, cs_next, aux, status = self.controller.step(cs, x[0:12], ref)
         h = self.plant_step
+        if self.parametric:
+            plant = ca.MX.sym("plant", N_PLANT_PARAMETERS)
+            p, q = plant[0 : len(PARAMETER_NAMES)], plant[len(PARAMETER_NAMES) :]
+            f_par = self.plant.dynamics_parametric
+            lump_par = lumped_disturbance_parametric(nx)
 
-        def rhs(xx):
-            dF, dM = lump(xx, wind)
-            return f(xx, u, dF, dM)
+            def rhs(xx):
+                dF, dM = lump_par(xx, wind, q, p)
+                return f_par(xx, u, dF, dM, p)
+
+            prm = unpack_parameters(p)
+            thrust_now = prm["mass"] * (prm["gravity"] - prm["Z_w"] * x[5] - prm["Z_col"] * u[0])
+            extra_in, extra_names = [plant], ["plant"]
+        else:
+            f = self.plant.dynamics
+            lump = self.disturbance.function(nx)
+
+            def rhs(xx):
+                dF, dM = lump(xx, wind)
+                return f(xx, u, dF, dM)
+
+            thrust_now = self.plant.thrust(x[3:6], u[0])
+            extra_in, extra_names = [], []
 
         xn = x
         for _ in range(self.substeps):
@@ -678,16 +708,16 @@ class ClosedLoop:
         code = ca.if_else(
             code != HEALTH_OK, code,
             ca.if_else(status != 0, HEALTH_CONTROLLER,
-                       ca.if_else(thrust(x[3:6], u[0]) <= 0, HEALTH_THRUST, HEALTH_OK)),
+                       ca.if_else(thrust_now <= 0, HEALTH_THRUST, HEALTH_OK)),
         )
         alive = code == HEALTH_OK
         x_next = ca.if_else(alive, xn, x)
         cs_next = ca.if_else(alive, cs_next, cs)
         return ca.Function(
-            f"{self.name}_closed_loop",
-            [x, cs, ref, wind],
+            f"{self.name}_closed_loop{'_parametric' if self.parametric else ''}",
+            [x, cs, ref, wind, *extra_in],
             [x_next, cs_next, u, aux, status, code],
-            ["x", "ctrl_state", "ref", "wind"],
+            ["x", "ctrl_state", "ref", "wind", *extra_names],
             ["x_next", "ctrl_state_next", "u_c", "aux", "status", "health"],
         )
 
@@ -704,18 +734,25 @@ class ClosedLoop:
         """``step.mapaccum(n_steps)``: ``n_steps`` samples in one Function.
 
         ``(x0, ctrl_state0, refs[18 x n], winds[2 x n]) -> (X[nx x n], C[n_c x n], U[4 x n],
-        AUX[n_aux x n], STATUS[1 x n], HEALTH[1 x n])`` with ``X[:, k] = x_{k+1}``.
+        AUX[n_aux x n], STATUS[1 x n], HEALTH[1 x n])`` with ``X[:, k] = x_{k+1}``; a
+        parametric loop takes a fifth input ``plant`` (held over the horizon).
         """
         n = _int(n_steps, "n_steps", 1)
         key = ("rollout", n, bool(expand))
         if key not in self._built:
             base = self.step_function(expand)
             acc = base.mapaccum(f"{base.name()}_acc", n, 2)
-            ins = [ca.MX.sym(acc.name_in(i), acc.sparsity_in(i)) for i in range(acc.n_in())]
+            ins = [ca.MX.sym(acc.name_in(i), acc.sparsity_in(i)) for i in range(4)]
+            names = ["x0", "ctrl_state0", "refs", "winds"]
+            args = list(ins)
+            if self.parametric:
+                plant = ca.MX.sym("plant", N_PLANT_PARAMETERS)
+                ins.append(plant)
+                names.append("plant")
+                args.append(ca.repmat(plant, 1, n))
             self._built[key] = ca.Function(
-                f"{self.name}_rollout{n}{'' if expand else '_mx'}", ins, acc(*ins),
-                ["x0", "ctrl_state0", "refs", "winds"],
-                ["X", "CTRL", "U", "AUX", "STATUS", "HEALTH"],
+                f"{self.name}_rollout{n}{'' if expand else '_mx'}{'_parametric' if self.parametric else ''}",
+                ins, acc(*args), names, ["X", "CTRL", "U", "AUX", "STATUS", "HEALTH"],
             )
         return self._built[key]
 
@@ -729,14 +766,15 @@ class ClosedLoop:
     # ------------------------------------------------------------------ running
     def matches(self, scenario: Scenario) -> bool:
         """True when ``scenario``'s plant settings are the ones baked into this loop."""
-        d = scenario.lumped(self.airframe)
-        return (
+        same = (
             scenario.flapping == self.flapping
             and scenario.substeps == self.substeps
             and scenario.divergence_bound == self.divergence_bound
-            and np.array_equal(d.delta, self.disturbance.delta)
-            and np.array_equal(d.b_wind, self.disturbance.b_wind)
         )
+        if self.parametric:  # the disturbance is an input
+            return same
+        d = scenario.lumped(self.airframe)
+        return same and np.array_equal(d.delta, self.disturbance.delta) and np.array_equal(d.b_wind, self.disturbance.b_wind)
 
     def run(
         self,
@@ -748,6 +786,7 @@ class ClosedLoop:
         cache_dir: str | PathLike[str] | None = None,
         keep_controller_state: bool = True,
         design_name: str | None = None,
+        plant: np.ndarray | None = None,
     ) -> SimResult:
         """Simulate ``scenario`` and return the sampled result.
 
@@ -769,6 +808,9 @@ class ClosedLoop:
             Store the controller's state trajectory in the result.
         design_name : str, optional
             Name stated in the result (default: the controller's).
+        plant : array, optional
+            Parametric loops only: the plant's numbers (default :attr:`plant_parameters`;
+            see :func:`plant_parameters`). The scenario's uncertainty is then ignored.
 
         Returns
         -------
@@ -792,9 +834,22 @@ class ClosedLoop:
         Ts = scenario.resolve_sample_time(self.sample_time)
         N = scenario.n_steps(Ts)
         t = np.arange(N + 1) * Ts
-        refs = reference_samples(scenario.reference, t, memo=self._built)
+        rkey = ("reference_samples", id(scenario.reference.function()), N, Ts)
+        if rkey not in self._built:  # references are immutable: sample each one once per horizon
+            refs = reference_samples(scenario.reference, t, memo=self._built)
+            refs.setflags(write=False)
+            self._built[rkey] = (scenario.reference, refs)
+        refs = self._built[rkey][1]
         winds = np.ascontiguousarray(scenario.wind.samples(N, Ts, scenario.seed), dtype=float)
         x0, c0 = self.initial_state()
+        extra = []
+        if self.parametric:
+            pv = self.plant_parameters if plant is None else np.ascontiguousarray(plant, dtype=float).reshape(-1)
+            if pv.size != N_PLANT_PARAMETERS:
+                raise SimulationError(f"plant: expected {N_PLANT_PARAMETERS} numbers, found {pv.size}")
+            extra = [pv]
+        elif plant is not None:
+            raise SimulationError("plant: only a parametric ClosedLoop takes plant parameters")
         prepare = time.perf_counter() - t_prep
         t_build = time.perf_counter()
         info: dict[str, Any] = {}
@@ -802,7 +857,7 @@ class ClosedLoop:
             fn = self.step_function(expand)
             build = time.perf_counter() - t_build
             t_run = time.perf_counter()
-            raw = _python_loop(fn, x0, c0, refs[:N], winds)
+            raw = _python_loop(fn, x0, c0, refs[:N], winds, extra)
         else:
             M = N if chunk is None else _int(chunk, "chunk", 1)
             if backend == "compiled":
@@ -814,7 +869,7 @@ class ClosedLoop:
                 fn = self.rollout(M, expand=expand)
             build = time.perf_counter() - t_build
             t_run = time.perf_counter()
-            raw = _chunked(fn, M, x0, c0, refs[:N], winds)
+            raw = _chunked(fn, M, x0, c0, refs[:N], winds, extra)
         run_time = time.perf_counter() - t_run
         settings = scenario.settings() | {
             "sample_time": Ts,
@@ -899,6 +954,16 @@ class ClosedLoop:
         return head + f"health code {code}"  # pragma: no cover
 
 
+#: Length of the ``plant`` input of a parametric :class:`ClosedLoop`.
+N_PLANT_PARAMETERS = len(PARAMETER_NAMES) + N_DISTURBANCE_PARAMETERS
+
+
+def plant_parameters(airframe: Airframe, disturbance: LumpedDisturbance) -> np.ndarray:
+    """The ``plant`` input of a parametric :class:`ClosedLoop`: the airframe's numbers
+    (:func:`workbench.model.airframe_parameters`) then Delta and B_wind."""
+    return np.concatenate([airframe_parameters(airframe), disturbance.parameters])
+
+
 def _controller_and_airframe(design, airframe):
     if isinstance(design, Controller):
         controller = design
@@ -937,21 +1002,23 @@ def reference_samples(reference, t: np.ndarray, *, memo: dict | None = None) -> 
     return out
 
 
-def _python_loop(fn: ca.Function, x0, c0, refs, winds):
+def _python_loop(fn: ca.Function, x0, c0, refs, winds, extra=()):
     """The reference loop: one call of the step Function per sample."""
     N = refs.shape[0]
     outs = [np.empty((N, fn.size1_out(i))) for i in range(fn.n_out())]
     x, c = x0, c0
     for k in range(N):
-        res = fn(x, c, refs[k], winds[k])
+        res = fn(x, c, refs[k], winds[k], *extra)
         for i, r in enumerate(res):
             outs[i][k] = np.asarray(r).ravel()
         x, c = outs[0][k], outs[1][k]
     return outs
 
 
-def _chunked(fn: ca.Function, M: int, x0, c0, refs, winds):
+def _chunked(fn: ca.Function, M: int, x0, c0, refs, winds, extra=()):
     """Evaluate a rollout Function of ``M`` samples over the horizon, through its buffer.
+
+    ``extra`` are inputs held over the horizon (the ``plant`` of a parametric loop).
 
     The inputs and outputs of ``fn`` are dense column-major (rows x M) matrices, i.e. the
     C-contiguous (M x rows) NumPy arrays used here, so no data is copied.
@@ -966,20 +1033,22 @@ def _chunked(fn: ca.Function, M: int, x0, c0, refs, winds):
     W[:N] = winds
     W[N:] = winds[-1]
     sizes = [fn.size1_out(i) for i in range(fn.n_out())]
-    expected_in = [x0.size, c0.size, REF_SIZE * M, 2 * M]
-    if [fn.nnz_in(i) for i in range(4)] != expected_in or [fn.size2_out(i) for i in range(fn.n_out())] != [M] * len(sizes):
+    extra = [np.ascontiguousarray(e, dtype=float) for e in extra]
+    expected_in = [x0.size, c0.size, REF_SIZE * M, 2 * M] + [e.size for e in extra]
+    if fn.n_in() != len(expected_in) or [fn.nnz_in(i) for i in range(fn.n_in())] != expected_in or [fn.size2_out(i) for i in range(fn.n_out())] != [M] * len(sizes):
         raise SimulationError("the rollout Function does not have the expected signature")
+    n_in = len(expected_in)
     outs = [np.zeros((L, s)) for s in sizes]
     buf, f_eval = fn.buffer()
     xk = np.array(x0, dtype=float)
     ck = np.array(c0, dtype=float)
     for j in range(n_chunks):
         sl = slice(j * M, (j + 1) * M)
-        views = [xk, ck, R[sl], W[sl]] + [o[sl] for o in outs]
-        for i in range(4):
+        views = [xk, ck, R[sl], W[sl], *extra] + [o[sl] for o in outs]
+        for i in range(n_in):
             buf.set_arg(i, memoryview(views[i]))
         for i in range(len(outs)):
-            buf.set_res(i, memoryview(views[4 + i]))
+            buf.set_res(i, memoryview(views[n_in + i]))
         f_eval()
         if buf.ret() != 0:
             raise SimulationError(f"the rollout Function returned error code {buf.ret()}")

@@ -160,6 +160,34 @@ class PublishedSpec(Frozen):
     rms_position_error: dict[str, PositiveReal] = Field(default_factory=dict)
 
 
+class PerturbationSpec(Frozen):
+    """Relative half-widths of the airframe perturbations of a campaign.
+
+    Each number f draws the parameter's factor uniformly on (1 - f, 1 + f), independently
+    per sample and per entry (every entry of a matrix gets its own factor); 0 keeps it.
+    """
+
+    mass: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    inertia: Annotated[float, Field(ge=0.0, lt=1.0)] = Field(default=0.0, description="Jxx, Jyy, Jzz, Jxz")
+    Z_w: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    Z_col: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    omega_coefficient: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    control_matrix: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    tau_f: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+
+
+class MonteCarloSpec(Frozen):
+    """A robustness campaign over the study (``workbench montecarlo``).
+
+    Per sample: Delta of Eq. (37) (``uncertainty``: ``random`` draws it uniform on
+    (-0.5, 0.5) as the paper describes), a wind realisation (its own seed), and the airframe
+    perturbations of the plant. The controllers stay as designed for the study's airframe.
+    """
+
+    uncertainty: Literal["random", "paper", "none"] = "random"
+    perturbations: PerturbationSpec = Field(default_factory=PerturbationSpec)
+
+
 class StudySpec(Frozen):
     """A study file."""
 
@@ -171,6 +199,7 @@ class StudySpec(Frozen):
     metrics: MetricsSpec = Field(default_factory=MetricsSpec)
     simulation: SimulationSpec = Field(default_factory=SimulationSpec)
     published: PublishedSpec | None = None
+    montecarlo: MonteCarloSpec = Field(default_factory=MonteCarloSpec)
 
 
 # ----------------------------------------------------------------------------- study

@@ -53,3 +53,14 @@ published:
     pp_output_ism: 0.453
     hinf_ism: 3.114
     bsdo: 0.584
+
+montecarlo:               # `workbench montecarlo`: robustness over Delta, wind and airframe
+  uncertainty: random     # Delta uniform on (-0.5, 0.5) per sample (Sec. 4)
+  perturbations:          # relative half-widths: factor uniform on (1 - f, 1 + f), per entry
+    mass: 0.10
+    inertia: 0.10
+    Z_w: 0.10
+    Z_col: 0.10
+    omega_coefficient: 0.10
+    control_matrix: 0.10
+    tau_f: 0.10
