@@ -93,7 +93,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
 
     campaign = run_campaign(
         args.study, args.samples, args.output, seed=args.seed, workers=args.workers,
-        scheduler=args.scheduler, progress=not args.quiet,
+        scheduler=args.scheduler, progress=not args.quiet, samples_per_task=args.samples_per_task,
     )
     index = write_robustness_report(campaign)
     print(campaign.to_text())
@@ -139,6 +139,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, metavar="S", help="campaign seed (default 0)")
     p.add_argument("--workers", type=int, metavar="W", help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--samples-per-task", type=int, default=5, metavar="K", help="samples per task sent to a worker (default 5)")
     p.add_argument("--rerun", type=int, metavar="ID", help="re-run sample ID alone (full time series and report)")
     p.add_argument("--design", action="append", metavar="NAME", help="with --rerun: only this design (repeatable)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="campaign directory")
