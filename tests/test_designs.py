@@ -316,3 +316,12 @@ def test_controller_for_second_airframe(coupled_airframe):
     np.testing.assert_allclose(u, trim.commands, atol=1e-12)
     xdot = np.asarray(HeliModel(coupled_airframe, flapping=False).dynamics(np.zeros(12), u, np.zeros(3), np.zeros(3))).ravel()
     assert np.max(np.abs(xdot)) < 1e-12
+
+
+def test_cli_codegen(tmp_path, capsys):
+    """`workbench codegen DESIGN -o DIR` writes the C library's files; bad input exits 2."""
+    out = tmp_path / "c"
+    assert main(["codegen", str(DESIGNS / "pp.yaml"), "-o", str(out)]) == 0
+    assert (out / "pp.h").exists() and (out / "pp_law.c").exists() and (out / "Makefile").exists()
+    assert main(["codegen", str(tmp_path / "nope.yaml"), "-o", str(out)]) == 2
+    assert "nope.yaml" in capsys.readouterr().err

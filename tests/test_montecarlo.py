@@ -159,3 +159,12 @@ def test_csv_columns(reference_run):
     with (reference_run.directory / "samples.csv").open() as fh:
         header = next(csv.reader(fh))
     assert header[:3] == ["sample", "design", "rms_position_error"]
+
+
+def test_study_report_gains_robustness_section(reference_run, small_study, tmp_path):
+    """`workbench compare --campaign DIR`: the study report includes the robustness section."""
+    from workbench.cli import main
+
+    assert main(["compare", str(small_study), "-o", str(tmp_path), "--quiet", "--campaign", str(reference_run.directory)]) == 0
+    html = (tmp_path / "index.html").read_text()
+    assert 'id="robustness"' in html and 'id="ranking-table"' in html and 'id="fig-rms-distribution"' in html

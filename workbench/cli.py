@@ -57,7 +57,12 @@ def _cmd_compare(args: argparse.Namespace) -> int:
                 bar.update(1)
 
         result = run_study(study, progress=progress)
-    report = write_study_report(result, args.output, series_every=args.series_every)
+    campaign = None
+    if args.campaign is not None:
+        from .montecarlo import load_campaign
+
+        campaign = load_campaign(args.campaign)
+    report = write_study_report(result, args.output, series_every=args.series_every, campaign=campaign)
     print(result.to_text())
     print(f"\nreport: {report.index}")
     return 0
@@ -122,6 +127,7 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="simulate the designs of a study and write an HTML report")
     p.add_argument("study", type=Path, help="study YAML file (designs/**/study.yaml)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="report directory")
+    p.add_argument("--campaign", type=Path, metavar="DIR", help="add the robustness section of a montecarlo campaign directory")
     p.add_argument("--series-every", type=int, default=10, metavar="K", help="keep every K-th sample in the time series files (default 10)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_compare)

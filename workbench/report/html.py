@@ -68,7 +68,13 @@ def _scenario_rows(study) -> list[tuple[str, str]]:
     return rows
 
 
-def write_study_report(study_result, out_dir: str | Path, *, series_every: int = 10) -> Report:
+def _robustness(campaign) -> dict:
+    from .robustness import robustness_context
+
+    return robustness_context(campaign)
+
+
+def write_study_report(study_result, out_dir: str | Path, *, series_every: int = 10, campaign=None) -> Report:
     """Write the report of a study run into ``out_dir`` (created if needed).
 
     Parameters
@@ -80,6 +86,8 @@ def write_study_report(study_result, out_dir: str | Path, *, series_every: int =
     series_every : int
         The time series files keep every ``series_every``-th sample (default 10: 100 Hz
         at Ts = 1 ms; 1 keeps every sample). Metrics and figures use every sample.
+    campaign : CampaignResult, optional
+        A Monte Carlo campaign of the same study: the report gains its robustness section.
     """
     out = Path(out_dir)
     try:
@@ -161,6 +169,7 @@ def write_study_report(study_result, out_dir: str | Path, *, series_every: int =
         verifications=verifications,
         figures=figures,
         files=["metrics.csv"] + [p.name for p in series],
+        robustness=None if campaign is None else _robustness(campaign),
     )
     index = out / "index.html"
     index.write_text(html, encoding="utf-8")

@@ -41,10 +41,8 @@ def _f(v, d=4):
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{d}g}"
 
 
-def write_robustness_report(campaign, out_dir=None) -> Path:
-    """Write ``index.html`` (the robustness section) into the campaign's directory."""
-    out = Path(out_dir) if out_dir is not None else campaign.directory
-    out.mkdir(parents=True, exist_ok=True)
+def robustness_context(campaign) -> dict:
+    """What the robustness section shows (ranking, percentiles, failures, box plot)."""
     rows = []
     for s in campaign.ranking():
         fails = [r for r in campaign.rows if r["design"] == s.design and r["diverged"]]
@@ -60,11 +58,19 @@ def write_robustness_report(campaign, out_dir=None) -> Path:
     pert = {k: v for k, v in mc.perturbations.model_dump().items() if v}
     draws = f"Delta of Eq. (37): {mc.uncertainty}; a wind realisation; airframe factors uniform on (1 - f, 1 + f) with f = {pert or 'none'}"
     png = figure_png(rms_boxplot(campaign))
+    return dict(samples=campaign.samples, seed=campaign.seed, draws=draws, ranking=rows,
+                box=base64.b64encode(png).decode("ascii"), directory=str(campaign.directory))
+
+
+def write_robustness_report(campaign, out_dir=None) -> Path:
+    """Write ``index.html`` (the robustness section) into the campaign's directory."""
+    out = Path(out_dir) if out_dir is not None else campaign.directory
+    out.mkdir(parents=True, exist_ok=True)
+    ctx = robustness_context(campaign)
     html = _ENV.get_template("robustness.html.j2").render(
         title=f"Robustness campaign: {campaign.study.name}", version=_version(),
         generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-        study=campaign.study.source, samples=campaign.samples, seed=campaign.seed, draws=draws,
-        ranking=rows, box=base64.b64encode(png).decode("ascii"),
+        study=campaign.study.source, **ctx,
     )
     index = out / "index.html"
     index.write_text(html, encoding="utf-8")
