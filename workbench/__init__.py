@@ -1,8 +1,16 @@
 """workbench: a design workbench for flight controllers of small unmanned helicopters.
 
 The first method implemented is the integral sliding-mode control of Jiang, Lin & Song
-(2019), J. Franklin Inst. 356, 2668-2689. Public names are re-exported here.
+(2019), J. Franklin Inst. 356, 2668-2689. Public names are re-exported here; the heavier
+ones (synthesis needs cvxpy, simulation compiles C) are imported on first use.
+
+>>> import workbench as wb
+>>> design = wb.load_design("designs/jiang2019/pp_output_ism.yaml")     # doctest: +SKIP
+>>> print(wb.verify(design).to_text())                                  # doctest: +SKIP
+>>> result = wb.simulate(design, wb.Scenario(duration=30.0))            # doctest: +SKIP
 """
+
+from importlib import import_module
 
 from .airframe import Airframe, airframe_from_dict, load_airframe
 from .errors import (
@@ -17,6 +25,39 @@ from .errors import (
 from .inspection import AirframeInspection, inspect_airframe
 from .linearization import FeedbackLinearization, HoverTrim, reference_vector
 from .model import HeliModel
+
+#: name -> module, imported on first access (PEP 562)
+_LAZY = {
+    "Design": "designs",
+    "load_design": "designs",
+    "design_from_spec": "designs",
+    "Controller": "controllers",
+    "error_systems": "error_systems",
+    "verify": "verify",
+    "Verification": "verify",
+    "Scenario": "simulate",
+    "SimResult": "simulate",
+    "ClosedLoop": "simulate",
+    "simulate": "simulate",
+    "compute_metrics": "metrics",
+    "Metrics": "metrics",
+    "load_study": "study",
+    "run_study": "study",
+    "write_study_report": "report",
+    "generate_c": "codegen",
+    "build_c": "codegen",
+    "load_c": "codegen",
+    "run_campaign": "montecarlo",
+    "load_campaign": "montecarlo",
+    "rerun_sample": "montecarlo",
+}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module 'workbench' has no attribute {name!r}")
+
 
 __all__ = [
     "Airframe",
@@ -35,4 +76,5 @@ __all__ = [
     "inspect_airframe",
     "load_airframe",
     "reference_vector",
+    *_LAZY,
 ]
