@@ -24,6 +24,7 @@ from .errors import ConfigError
 
 __all__ = [
     "Frozen",
+    "check_real",
     "Real",
     "PositiveReal",
     "found",
@@ -255,6 +256,20 @@ def parse_yaml(text: str, source: str) -> Any:
     except (ValueError, TypeError, OverflowError) as exc:  # e.g. a timestamp 2019-02-30
         raise ConfigError(f"malformed YAML: cannot construct a value: {exc}", file=source) from exc
 
+
+
+def check_real(value: Any, what: str, *, positive: bool = False, allow_none: bool = False) -> float | None:
+    """A finite real argument of a library call (not a file): ConfigError naming ``what``."""
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ConfigError(f"{what}: expected a real number, found {type(value).__name__} {value!r:.40}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{what}: expected a finite number, found {value!r}")
+    if positive and not value > 0:
+        raise ConfigError(f"{what}: expected a positive number (> 0), found {value!r}")
+    return value
 
 
 class Frozen(BaseModel):

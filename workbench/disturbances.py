@@ -32,6 +32,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 from .airframe import Airframe
+from .config import check_real
 from .errors import ConfigError
 from .model import rotation_matrix
 
@@ -251,13 +252,7 @@ def _seed(seed) -> int:
 
 
 def _finite(value, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ConfigError(f"{what}: expected a real number, found {type(value).__name__} "
-                          f"{value!r:.40}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ConfigError(f"{what}: expected a finite number, found {value!r}")
-    return value
+    return check_real(value, what)
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,7 @@ import casadi as ca
 import numpy as np
 import sympy as sp
 
+from .config import check_real
 from .errors import ConfigError
 from .expressions import T, exact_number, parse_expression
 
@@ -361,17 +362,7 @@ class SymbolicReference:
 
 
 def _real(value, what: str, *, positive: bool = False, allow_none: bool = False):
-    if value is None and allow_none:
-        return None
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ConfigError(f"{what}: expected a real number, found {type(value).__name__} "
-                          f"{value!r:.40}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ConfigError(f"{what}: expected a finite number, found {value!r}")
-    if positive and not value > 0:
-        raise ConfigError(f"{what}: expected a positive number (> 0), found {value!r}")
-    return value
+    return check_real(value, what, positive=positive, allow_none=allow_none)
 
 
 def _vector3(value, what: str) -> tuple[float, float, float]:

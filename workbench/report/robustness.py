@@ -11,7 +11,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
 from .figures import figure_png  # noqa: E402
 from .html import _ENV, _version  # noqa: E402
