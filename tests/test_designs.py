@@ -325,3 +325,13 @@ def test_cli_codegen(tmp_path, capsys):
     assert (out / "pp.h").exists() and (out / "pp_law.c").exists() and (out / "Makefile").exists()
     assert main(["codegen", str(tmp_path / "nope.yaml"), "-o", str(out)]) == 2
     assert "nope.yaml" in capsys.readouterr().err
+
+
+def test_sliding_gain_count_is_checked(tmp_path):
+    """alpha/beta: one value or one per sliding variable (3 for position)."""
+    pos = PP_POS + "\n  ism: {manifold: output, law: {type: second_order, alpha: [2, 2], beta: 2}}"
+    with pytest.raises(ConfigError, match=r"position\.ism\.law\.alpha: expected one value or 3 values"):
+        load_design(_write(tmp_path, BASE.format(position=pos, yaw=PP_YAW)))
+    pos = PP_POS + "\n  ism: {manifold: output, law: {type: second_order, alpha: [3, 4, 5], beta: 2}}"
+    d = load_design(_write(tmp_path, BASE.format(position=pos, yaw=PP_YAW), "e.yaml"))
+    assert d.position.sliding_law.alpha == (3.0, 4.0, 5.0) and d.position.sliding_law.beta == (2.0, 2.0, 2.0)

@@ -333,11 +333,14 @@ def _channel(spec: ChannelSpec, sys: ErrorSystem, observer: ObserverSpec | None,
     check_gb(G, sys, label=f"G of {key}")
     lspec = ism.law
     if isinstance(lspec, SecondOrderSpec):
-        alpha = np.broadcast_to(np.asarray(lspec.alpha, float), (sys.m,)) if np.ndim(lspec.alpha) == 0 or len(lspec.alpha) in (1, sys.m) else None
-        beta = np.broadcast_to(np.asarray(lspec.beta, float), (sys.m,)) if np.ndim(lspec.beta) == 0 or len(lspec.beta) in (1, sys.m) else None
-        if alpha is None or beta is None:
-            raise ConfigError(f"expected alpha and beta as one value or {sys.m} values", file=source, key=f"{key}.ism.law")
-        law = SecondOrderLaw(tuple(alpha), tuple(beta))
+        gains = {}
+        for gname in ("alpha", "beta"):
+            g = np.atleast_1d(np.asarray(getattr(lspec, gname), dtype=float))
+            if g.size not in (1, sys.m):
+                raise ConfigError(f"expected one value or {sys.m} values (one per sliding variable), found {g.size}",
+                                  file=source, key=f"{key}.ism.law.{gname}")
+            gains[gname] = tuple(np.broadcast_to(g, (sys.m,)))
+        law = SecondOrderLaw(gains["alpha"], gains["beta"])
     else:
         law = BoundaryLayerLaw(lspec.rho, lspec.epsilon)
     return ChannelDesign(
