@@ -14,7 +14,7 @@ position:
     law: {type: second_order, alpha: 2, beta: 2}
     disturbance_rate_bound: 1.0
 yaw:
-  nominal: {method: lqr, Q: [225, 9], R: 1}
+  nominal: {method: lqr, Q: [202500, 1125], R: 1}   # K = -[450, 45]: the PP yaw gain (k1 = sqrt(q1), k2 = sqrt(q2 + 2 k1))
   ism:
     manifold: output
     law: {type: second_order, alpha: 2, beta: 2}
