@@ -25,6 +25,8 @@ by sample and design, so it is the same file whatever the execution.
 from __future__ import annotations
 
 import csv
+import ctypes
+import ctypes.util
 import dataclasses
 import hashlib
 import json
@@ -142,6 +144,25 @@ def _study_hash(path: Path) -> str:
     return h.hexdigest()
 
 
+@lru_cache(maxsize=1)
+def _keep_arrays_in_heap() -> bool:
+    """Ask glibc to keep this process's multi-megabyte per-sample arrays in its heap.
+
+    glibc serves allocations above a (dynamic) threshold with mmap and gives memory back on
+    free; Dask workers start with MALLOC_TRIM_THRESHOLD_=65536, so every sample paid page
+    faults for its trajectories. Measured per run of the paper scenario (six designs, 3 x 5
+    samples, this shared machine): with Dask's setting 46-54 ms without these options and
+    33-45 ms with them; without Dask's setting no difference beyond the noise (33-45 ms).
+    A no-op where mallopt is unavailable.
+    """
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
+        return bool(libc.mallopt(M_TRIM_THRESHOLD, 256 * 2**20)) and bool(libc.mallopt(M_MMAP_THRESHOLD, 32 * 2**20))
+    except (OSError, AttributeError):
+        return False
+
+
 @lru_cache(maxsize=4)
 def _context(study_path: str, study_hash: str, cache_dir: str | None):
     """Per process: the study, its designs and their compiled parametric loops (built once).
@@ -196,6 +217,7 @@ def run_samples(
     workers can run it unchanged. Returns one row per (sample, design); a sample whose
     perturbed airframe is invalid is a failure row for every design, never an exception.
     """
+    _keep_arrays_in_heap()
     study, loops = _context(str(study_path), study_hash, cache_dir)
     names = list(designs) if designs is not None else list(study.design_names)
     window = study.window_start
