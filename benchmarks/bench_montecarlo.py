@@ -71,8 +71,9 @@ def main() -> None:
             print(f"{label:<18}{dt:10.2f}{n / dt:11.2f}{dt1 / dt:12.2f}{1000 * dt / n:18.1f}")
         print(f"\nsame table for 1 worker, 2 workers and Dask: {tab1 == tab2 == tabd}")
         best = min(results["2 workers"], results["dask 2 workers"])
+        how = "measured" if n == 1000 else f"extrapolated linearly from {n} samples, start-up included"
         print(f"target: 1000 samples in <= 120 s on 2 cores: {'met' if 1000 * best / n <= 120 else 'NOT met'} "
-              f"({1000 * best / n:.0f} s extrapolated from {n})")
+              f"({1000 * best / n:.0f} s, {how})")
         print(f"target: 2 workers >= 1.8x one: {'met' if dt1 / results['2 workers'] >= 1.8 else 'NOT met'} "
               f"({dt1 / results['2 workers']:.2f}x; workers start by importing the package and loading the cached builds, "
               "which a longer campaign amortises)")
