@@ -31,7 +31,6 @@ class _Collector(HTMLParser):
         self.images: dict[str, str] = {}
         self.tables: list[str] = []
         self._figure = None
-        self._rows = 0
 
     def handle_starttag(self, tag, attrs):
         a = dict(attrs)
@@ -91,9 +90,29 @@ def test_report_files(report_dir):
     assert [r["design"] for r in rows] == ["pp", "pp_output_ism", "pp_unstable"]
     assert float(rows[0]["table2_rms"]) == 2.151
     for name in ("pp", "pp_output_ism", "pp_unstable"):
-        assert (report_dir / f"{name}.csv").stat().st_size > 0
-        mat = scipy.io.loadmat(report_dir / f"{name}.mat")
+        assert (report_dir / "series" / f"{name}.csv").stat().st_size > 0
+        mat = scipy.io.loadmat(report_dir / "series" / f"{name}.mat")
         assert mat["x"].shape[1] == 14 and mat["t"].shape[0] == mat["x"].shape[0]
+
+
+def test_figures_draw_every_run():
+    """Each time-series figure draws one line per design with a result (plus the
+    reference where it has one); a diverged run is drawn up to its divergence."""
+    from types import SimpleNamespace
+
+    from workbench.report.figures import fig_inputs, fig_position
+
+    t = np.linspace(0, 1, 11)
+    x = np.zeros((11, 14))
+    u = np.zeros((10, 4))
+    ok = SimpleNamespace(t=t, x=x, u=u, ref=np.zeros((11, 18)), diverged=False, divergence_time=None)
+    bad = SimpleNamespace(t=t, x=x.copy(), u=np.full((10, 4), np.nan), ref=np.zeros((11, 18)), diverged=True, divergence_time=0.5)
+    runs = [SimpleNamespace(name="a", result=ok), SimpleNamespace(name="b", result=bad), SimpleNamespace(name="c", result=None)]
+    fig = fig_position(runs)
+    assert [len(ax.lines) for ax in fig.axes] == [3, 3, 3]  # reference + a + b
+    assert len(fig.axes[0].lines[2].get_xdata()) == 5  # b before t = 0.5
+    fig = fig_inputs(runs)
+    assert [len(ax.lines) for ax in fig.axes] == [2, 2, 2, 2]  # b has no finite command: an empty line
 
 
 def test_compare_bad_study_is_one_line(tmp_path, capsys):

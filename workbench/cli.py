@@ -48,6 +48,17 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .study import load_study, run_study
 
     study = load_study(args.study)
+    if args.series_every < 1:
+        raise ConfigError(f"--series-every: expected an integer >= 1, found {args.series_every}")
+    campaign = None
+    if args.campaign is not None:  # checked before the study runs
+        from .montecarlo import load_campaign
+
+        campaign = load_campaign(args.campaign)
+        if Path(campaign.study.source).resolve() != Path(args.study).resolve():
+            raise ConfigError(f"is a campaign of {campaign.study.source}, not of {args.study}", file=str(args.campaign))
+    if args.output.exists() and not args.output.is_dir():
+        raise ConfigError("expected a report directory, found a file", file=str(args.output))
     total = len(study.design_paths)
     with tqdm(total=total, desc="designs", unit="design", disable=args.quiet) as bar:
 
@@ -57,11 +68,6 @@ def _cmd_compare(args: argparse.Namespace) -> int:
                 bar.update(1)
 
         result = run_study(study, progress=progress)
-    campaign = None
-    if args.campaign is not None:
-        from .montecarlo import load_campaign
-
-        campaign = load_campaign(args.campaign)
     report = write_study_report(result, args.output, series_every=args.series_every, campaign=campaign)
     print(result.to_text())
     print(f"\nreport: {report.index}")
@@ -82,22 +88,36 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
-    from .montecarlo import rerun_sample, run_campaign
+    import json
 
+    from .montecarlo import MANIFEST, rerun_sample, run_campaign
+
+    manifest = args.output / MANIFEST
     if args.rerun is not None:
         from .report import write_study_report
 
-        result = rerun_sample(args.study, args.seed, args.rerun, designs=args.design or None)
-        report = write_study_report(result, args.output)
+        if args.samples is not None:
+            raise ConfigError("--rerun re-runs one sample: expected no --samples with it")
+        seed = args.seed
+        if manifest.exists():  # a campaign directory: its seed, and the report beside it
+            known = json.loads(manifest.read_text())["seed"]
+            if seed is not None and seed != known:
+                raise ConfigError(f"the campaign in this directory has seed {known}, found --seed {seed}", file=str(args.output))
+            seed = known
+        seed = 0 if seed is None else seed
+        result = rerun_sample(args.study, seed, args.rerun, designs=args.design or None)
+        report = write_study_report(result, args.output / f"rerun_{args.rerun}")
         print(result.to_text())
-        print(f"\nsample {args.rerun} (seed {args.seed}) re-run alone; report: {report.index}")
+        print(f"\nsample {args.rerun} (seed {seed}) re-run alone; report: {report.index}")
         return 0
+    if args.design:
+        raise ConfigError("--design selects designs for --rerun; a campaign runs every design of the study")
     if args.samples is None:
         raise ConfigError("--samples N is required (or --rerun ID to re-run one sample)")
     from .report.robustness import write_robustness_report
 
     campaign = run_campaign(
-        args.study, args.samples, args.output, seed=args.seed, workers=args.workers,
+        args.study, args.samples, args.output, seed=0 if args.seed is None else args.seed, workers=args.workers,
         scheduler=args.scheduler, progress=not args.quiet, samples_per_task=args.samples_per_task,
     )
     index = write_robustness_report(campaign)
@@ -142,11 +162,11 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("montecarlo", help="robustness campaign over uncertainty, wind and airframe")
     p.add_argument("study", type=Path, help="study YAML file (its montecarlo section sets the draws)")
     p.add_argument("--samples", type=int, metavar="N", help="number of samples")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="campaign seed (default 0)")
+    p.add_argument("--seed", type=int, metavar="S", help="campaign seed (default 0; with --rerun, the campaign's)")
     p.add_argument("--workers", type=int, metavar="W", help="local worker processes (default: all cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://127.0.0.1:8786")
     p.add_argument("--samples-per-task", type=int, default=5, metavar="K", help="samples per task sent to a worker (default 5)")
-    p.add_argument("--rerun", type=int, metavar="ID", help="re-run sample ID alone (full time series and report)")
+    p.add_argument("--rerun", type=int, metavar="ID", help="re-run sample ID alone: full time series and report in DIR/rerun_ID")
     p.add_argument("--design", action="append", metavar="NAME", help="with --rerun: only this design (repeatable)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="campaign directory")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -6,7 +6,8 @@ campaign with seed ``S`` is drawn from ``numpy.random.default_rng([S, i])`` (a
 the number of workers or on the scheduler:
 
 * Delta of Eq. (37), uniform on (-0.5, 0.5) as the paper describes (``montecarlo.
-  uncertainty: random``; or the paper's matrix, or none);
+  uncertainty: random``; or the paper's matrix, or ``none``: Delta = 0; the wind always
+  acts through B_wind, unlike a study scenario's ``uncertainty: none``);
 * the seed of the sample's wind realisation (the study's wind model);
 * the plant's airframe perturbations of ``montecarlo.perturbations`` (a factor uniform on
   (1 - f, 1 + f) per entry); B_wind scales with the perturbed mass.
@@ -46,7 +47,7 @@ import numpy as np
 from .airframe import Airframe, airframe_from_dict
 from .designs import load_design
 from .disturbances import B_WIND_UNIT, PAPER_DELTA, LumpedDisturbance, random_delta
-from .errors import ConfigError, SimulationError
+from .errors import ConfigError, SimulationError, WorkbenchError
 from .metrics import compute_metrics
 from .simulate import ClosedLoop, plant_parameters
 from .study import Study, StudyEntry, StudyResult, load_study
@@ -62,6 +63,7 @@ __all__ = [
     "CampaignResult",
     "DesignSummary",
     "ROW_FIELDS",
+    "MANIFEST",
 ]
 
 #: Columns of ``samples.csv``.
@@ -85,7 +87,7 @@ class Sample:
     airframe: Airframe
     factors: dict
 
-    def plant(self, nominal: Airframe) -> np.ndarray:
+    def plant(self) -> np.ndarray:
         """The ``plant`` input of a parametric closed loop for this sample."""
         lump = LumpedDisturbance(self.delta, self.airframe.mass * B_WIND_UNIT, self.airframe)
         return plant_parameters(self.airframe, lump)
@@ -133,9 +135,9 @@ def draw_sample(study: Study, seed: int, sample_id: int) -> Sample:
 
 
 # ============================================================================== workers
-def _study_hash(path: Path) -> str:
+def _study_hash(path: Path, study: Study | None = None) -> str:
     """sha256 over the study file and every file it names (so a resumed campaign is the same)."""
-    study = load_study(path)
+    study = load_study(path) if study is None else study
     h = hashlib.sha256()
     files = [Path(path), Path(study.airframe.source or "")] + list(study.design_paths)
     for p in files:
@@ -228,15 +230,17 @@ def run_samples(
         except ConfigError as exc:
             rows += [_failed_row(sid, n, f"invalid perturbed airframe: {exc}") for n in names]
             continue
-        plant = sample.plant(study.airframe)
+        plant = sample.plant()
         scenario = dataclasses.replace(study.scenario, seed=sample.wind_seed)
         for name in names:
-            loop = loops[name]
-            res = loop.run(
-                scenario, backend="compiled", cache_dir=cache_dir, keep_controller_state=False,
-                design_name=name, plant=plant,
-            )
-            rows.append(_row(sample, name, compute_metrics(res, window_start=window)))
+            try:
+                res = loops[name].run(
+                    scenario, backend="compiled", cache_dir=cache_dir, keep_controller_state=False,
+                    design_name=name, plant=plant,
+                )
+                rows.append(_row(sample, name, compute_metrics(res, window_start=window)))
+            except (WorkbenchError, np.linalg.LinAlgError, FloatingPointError) as exc:
+                rows.append(_failed_row(sid, name, f"{type(exc).__name__}: {exc}"))
     return rows
 
 
@@ -246,8 +250,8 @@ def _format(v) -> str:
         return ""
     if isinstance(v, bool):
         return "1" if v else "0"
-    if isinstance(v, float):
-        return repr(v)
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))  # shortest string that reads back to the same double
     return str(v)
 
 
@@ -398,9 +402,18 @@ class CampaignResult:
 
 
 # ============================================================================== running
+def _count(value, what: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ConfigError(f"{what}: expected an integer >= {minimum}, found {value!r}")
+    return value
+
+
 def _manifest(out: Path, study_path: Path, study_hash: str, seed: int) -> None:
     man = out / MANIFEST
     want = {"study": str(study_path), "study_hash": study_hash, "seed": int(seed)}
+    if not man.exists() and (out / RESULTS).exists():
+        raise ConfigError(f"holds a {RESULTS} without {MANIFEST}: its seed and study are unknown; "
+                          "expected a campaign directory written by workbench, or an empty one", file=str(out))
     if man.exists():
         have = json.loads(man.read_text())
         if have.get("study_hash") != study_hash or have.get("seed") != int(seed):
@@ -460,13 +473,14 @@ def run_campaign(
         left.
     """
     t0 = time.perf_counter()
-    if not isinstance(samples, int) or samples < 1:
-        raise ConfigError(f"samples: expected a positive integer, found {samples!r}")
-    if not isinstance(seed, int) or seed < 0:
-        raise ConfigError(f"seed: expected a non-negative integer, found {seed!r}")
+    _count(samples, "samples", 1)
+    _count(seed, "seed", 0)
+    _count(samples_per_task, "samples_per_task", 1)
+    if workers is not None:
+        _count(workers, "workers", 1)
     study_path = Path(study_path).resolve()
     study = load_study(study_path)
-    shash = _study_hash(study_path)
+    shash = _study_hash(study_path, study)
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -474,7 +488,7 @@ def run_campaign(
         raise ConfigError(f"cannot create the campaign directory: {exc.strerror}", file=str(out)) from exc
     _manifest(out, study_path, shash, seed)
     results = out / RESULTS
-    rows = [r for r in _read_rows(results) if r["sample"] < samples]
+    rows = _unique(_read_rows(results))  # every row on disk is kept, also beyond `samples`
     done = {(r["sample"], r["design"]) for r in rows}
     missing: dict[int, list[str]] = {}
     for sid in range(samples):
@@ -482,7 +496,7 @@ def run_campaign(
         if names:
             missing[sid] = names
     total = samples * len(study.design_names)
-    tasks = _chunks(missing, max(1, int(samples_per_task)))
+    tasks = _chunks(missing, samples_per_task)
     cache = None if cache_dir is None else str(Path(cache_dir).resolve())
     bar = None
     if progress is True:
@@ -496,6 +510,9 @@ def run_campaign(
     def take(new_rows):
         nonlocal count
         for r in new_rows:
+            if (r["sample"], r["design"]) in done:  # never twice (e.g. a task retried by Dask)
+                continue
+            done.add((r["sample"], r["design"]))
             writer.write(r)
             rows.append(r)
             count += 1
@@ -504,39 +521,53 @@ def run_campaign(
 
     try:
         args = (str(study_path), shash, int(seed))
-        if not tasks:
-            pass
-        elif scheduler is not None:
-            from distributed import Client
-            from distributed import as_completed as dask_completed
-
+        if tasks and scheduler is not None:
+            try:
+                from distributed import Client
+                from distributed import as_completed as dask_completed
+            except ImportError as exc:  # pragma: no cover - a dependency of the project
+                raise SimulationError(f"--scheduler needs dask.distributed: {exc}") from exc
             try:
                 client = Client(scheduler, timeout=30)
-            except OSError as exc:
-                raise SimulationError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from exc
+            except (OSError, ValueError, TypeError) as exc:
+                raise SimulationError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from exc
             try:
                 futures = [client.submit(run_samples, *args, sids, names, cache, pure=False) for sids, names in tasks]
                 for fut in dask_completed(futures):
                     take(fut.result())
             finally:
                 client.close()
-        elif (workers or os.cpu_count() or 1) == 1:
+        elif tasks and (workers or os.cpu_count() or 1) == 1:
             for sids, names in tasks:
                 take(run_samples(*args, sids, names, cache))
-        else:
+        elif tasks:
             n = workers or os.cpu_count() or 1
-            with ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn")) as pool:
+            pool = ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"))
+            try:
                 futures = [pool.submit(run_samples, *args, sids, names, cache) for sids, names in tasks]
                 for fut in as_completed(futures):
                     take(fut.result())
+            finally:  # on an error or Ctrl-C do not wait for the queued tasks
+                pool.shutdown(wait=True, cancel_futures=True)
     finally:
         writer.close()
         if bar is not None:
             bar.close()
     _write_sorted(results, rows, study.design_names)
-    rows = _read_rows(results)
+    rows = [r for r in _read_rows(results) if r["sample"] < samples]
     return CampaignResult(study=study, seed=seed, samples=samples, rows=tuple(rows), directory=out,
                           timing={"total": time.perf_counter() - t0})
+
+
+def _unique(rows: list[dict]) -> list[dict]:
+    """The first row of each (sample, design)."""
+    seen, out = set(), []
+    for r in rows:
+        key = (r["sample"], r["design"])
+        if key not in seen:
+            seen.add(key)
+            out.append(r)
+    return out
 
 
 def load_campaign(out_dir: str | PathLike[str]) -> CampaignResult:
@@ -547,7 +578,10 @@ def load_campaign(out_dir: str | PathLike[str]) -> CampaignResult:
         raise ConfigError("not a campaign directory (no campaign.json)", file=str(out))
     info = json.loads(man.read_text())
     study = load_study(info["study"])
-    rows = _read_rows(out / RESULTS)
+    if _study_hash(Path(info["study"]), study) != info.get("study_hash"):
+        raise ConfigError(f"the study files of this campaign ({info['study']}) changed since it ran; "
+                          "expected the files it was run with", file=str(out))
+    rows = _unique(_read_rows(out / RESULTS))
     n = 1 + max((r["sample"] for r in rows), default=-1)
     return CampaignResult(study=study, seed=int(info["seed"]), samples=n, rows=tuple(rows), directory=out)
 
@@ -556,6 +590,8 @@ def rerun_sample(study_path: str | PathLike[str], seed: int, sample_id: int, *, 
                  cache_dir: str | PathLike[str] | None = None) -> StudyResult:
     """Re-run one sample alone, with full time series, as a :class:`StudyResult` (for the
     study report): the worst sample of a design, found by its id."""
+    _count(seed, "seed", 0)
+    _count(sample_id, "rerun", 0)
     study = load_study(study_path)
     names = list(designs) if designs else list(study.design_names)
     unknown = [n for n in names if n not in study.design_names]
@@ -563,7 +599,7 @@ def rerun_sample(study_path: str | PathLike[str], seed: int, sample_id: int, *, 
         raise ConfigError(f"expected design names of the study ({', '.join(study.design_names)}), found {', '.join(unknown)}",
                           file=str(study_path), key="designs")
     sample = draw_sample(study, seed, sample_id)
-    plant = sample.plant(study.airframe)
+    plant = sample.plant()
     scenario = dataclasses.replace(study.scenario, seed=sample.wind_seed)
     entries = []
     for i, (path, name) in enumerate(zip(study.design_paths, study.design_names)):

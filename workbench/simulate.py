@@ -49,7 +49,8 @@ Backends (:data:`BACKENDS`):
 * ``"compiled"`` (default): the chunk Function generated to C, compiled by
   ``gcc -O2 -shared -fPIC`` and loaded by :func:`casadi.external`, cached by the SHA-256
   of the C source (:mod:`workbench.cache`); called through
-  :meth:`casadi.Function.buffer` on NumPy arrays (no copies);
+  :meth:`casadi.Function.buffer` on NumPy arrays (the inputs are padded to whole
+  chunks once; outputs are written in place);
 * ``"vm"``: the same chunk Function evaluated by CasADi's virtual machine;
 * ``"python"``: a plain Python loop calling the (same) step Function once per sample.
 
@@ -834,12 +835,13 @@ class ClosedLoop:
         Ts = scenario.resolve_sample_time(self.sample_time)
         N = scenario.n_steps(Ts)
         t = np.arange(N + 1) * Ts
-        rkey = ("reference_samples", id(scenario.reference.function()), N, Ts)
-        if rkey not in self._built:  # references are immutable: sample each one once per horizon
+        rkey = ("reference_samples", id(scenario.reference), N, Ts)
+        hit = self._built.get(rkey)
+        if hit is None or hit[0] is not scenario.reference:  # sample each reference once per horizon
             refs = reference_samples(scenario.reference, t, memo=self._built)
             refs.setflags(write=False)
-            self._built[rkey] = (scenario.reference, refs)
-        refs = self._built[rkey][1]
+            self._built[rkey] = hit = (scenario.reference, refs)  # keeps the reference alive: id is stable
+        refs = hit[1]
         winds = np.ascontiguousarray(scenario.wind.samples(N, Ts, scenario.seed), dtype=float)
         x0, c0 = self.initial_state()
         extra = []
@@ -1021,7 +1023,8 @@ def _chunked(fn: ca.Function, M: int, x0, c0, refs, winds, extra=()):
     ``extra`` are inputs held over the horizon (the ``plant`` of a parametric loop).
 
     The inputs and outputs of ``fn`` are dense column-major (rows x M) matrices, i.e. the
-    C-contiguous (M x rows) NumPy arrays used here, so no data is copied.
+    C-contiguous (M x rows) NumPy arrays used here: the results are written in place, the
+    reference and wind are padded to a whole number of chunks (one copy).
     """
     N = refs.shape[0]
     n_chunks = -(-N // M)

@@ -43,7 +43,7 @@ from .airframe import Airframe, load_airframe
 from .config import Frozen, PositiveReal, Real, read_yaml_file, validate
 from .designs import Design, load_design, load_spec
 from .disturbances import WindModel
-from .errors import ConfigError
+from .errors import ConfigError, SimulationError
 from .metrics import Metrics, compute_metrics
 from .simulate import BACKENDS, DEFAULT_CHUNK, ClosedLoop, Scenario, SimResult
 from .verify import Verification, verify
@@ -147,7 +147,9 @@ class ScenarioSpec(Frozen):
 
 
 class MetricsSpec(Frozen):
-    window_start: NonNegativeReal = Field(default=10.0, description="start of the post-transient window, s")
+    window_start: NonNegativeReal | None = Field(
+        default=None, description="start of the post-transient window, s (default: 10 s, or 0 for runs of 10 s or less)"
+    )
 
 
 class SimulationSpec(Frozen):
@@ -234,7 +236,8 @@ class Study:
         return self.spec.name
 
     @property
-    def window_start(self) -> float:
+    def window_start(self) -> float | None:
+        """The metrics' window start; None lets :func:`workbench.metrics.compute_metrics` choose."""
         return self.spec.metrics.window_start
 
 
@@ -547,7 +550,7 @@ def run_study(
     """
     backend = backend or study.spec.simulation.backend
     if backend not in BACKENDS:
-        raise ValueError(f"backend: expected one of {', '.join(BACKENDS)}, found {backend!r}")
+        raise SimulationError(f"backend: expected one of {', '.join(BACKENDS)}, found {backend!r}")
     chunk = study.spec.simulation.chunk
     total = len(study.design_paths)
     entries = []

@@ -8,7 +8,6 @@ not produce a result are skipped; diverged runs are drawn up to their divergence
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
 
 import matplotlib
 
@@ -18,21 +17,19 @@ import numpy as np  # noqa: E402
 
 __all__ = ["FIGURES", "figure_png"]
 
-_STATE = {"x": 0, "y": 1, "z": 2, "u": 3, "v": 4, "w": 5, "phi": 6, "theta": 7, "psi": 8, "p": 9, "q": 10, "r": 11}
-
-
 def _runs_with_results(runs):
     return [r for r in runs if getattr(r, "result", None) is not None]
 
 
 def _cut(res, arr, t):
-    """Samples up to divergence (NaN-free)."""
+    """The samples before the divergence, finite rows only (for axes autoscaling)."""
     n = min(len(t), len(arr))
-    t, arr = t[:n], arr[:n]
+    t, arr = np.asarray(t[:n]), np.asarray(arr[:n], dtype=float)
     if getattr(res, "diverged", False) and res.divergence_time is not None:
-        keep = t <= res.divergence_time
+        keep = t < res.divergence_time
         t, arr = t[keep], arr[keep]
-    return t, arr
+    finite = np.all(np.isfinite(arr.reshape(len(arr), -1)), axis=1)
+    return t[finite], arr[finite]
 
 
 def _timeplot(runs, title, labels, getter, reference=None, ylabel_units=""):
@@ -181,7 +178,3 @@ def figure_png(fig) -> bytes:
     plt.close(fig)
     return buf.getvalue()
 
-
-def render_all(runs: Sequence) -> dict[str, bytes]:
-    """PNG bytes of every figure of :data:`FIGURES`."""
-    return {key: figure_png(fn(runs)) for key, _, fn in FIGURES}

@@ -40,10 +40,10 @@ def _fmt(v, digits=4) -> str:
         return "-"
     if isinstance(v, bool):
         return "yes" if v else "no"
-    if isinstance(v, (int, float)):
-        if isinstance(v, float) and not math.isfinite(v):
-            return str(v)
-        return f"{v:.{digits}g}"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return f"{v:.{digits}g}" if math.isfinite(v) else str(v)
     return str(v)
 
 
@@ -99,10 +99,12 @@ def write_study_report(study_result, out_dir: str | Path, *, series_every: int =
     table2 = dict(study.published)
 
     series = []
+    if any(run.result is not None for run in runs):
+        (out / "series").mkdir(exist_ok=True)
     for run in runs:
         if run.result is not None:
             for ext, writer in (("csv", run.result.to_csv), ("mat", run.result.to_mat)):
-                path = out / f"{run.name}.{ext}"
+                path = out / "series" / f"{run.name}.{ext}"
                 writer(path, every=series_every)
                 series.append(path)
 
@@ -145,7 +147,8 @@ def write_study_report(study_result, out_dir: str | Path, *, series_every: int =
     for run in runs:
         v = run.verification
         verifications.append(
-            dict(name=run.name, error=None if v is not None else (run.error or "not verified"), checks=v.checks if v is not None else [])
+            dict(name=run.name, error=None if v is not None else (run.error or "not verified"),
+                 checks=v.checks if v is not None else [], notes=list(getattr(run, "notes", ()) or ()))
         )
 
     figures = []
@@ -168,7 +171,7 @@ def write_study_report(study_result, out_dir: str | Path, *, series_every: int =
         metric_rows=[[name, *[_fmt(m.get(k)) for k in keys]] for name, m in metric_dicts],
         verifications=verifications,
         figures=figures,
-        files=["metrics.csv"] + [p.name for p in series],
+        files=["metrics.csv"] + [f"series/{p.name}" for p in series],
         robustness=None if campaign is None else _robustness(campaign),
     )
     index = out / "index.html"
