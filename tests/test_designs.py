@@ -335,3 +335,79 @@ def test_sliding_gain_count_is_checked(tmp_path):
     pos = PP_POS + "\n  ism: {manifold: output, law: {type: second_order, alpha: [3, 4, 5], beta: 2}}"
     d = load_design(_write(tmp_path, BASE.format(position=pos, yaw=PP_YAW), "e.yaml"))
     assert d.position.sliding_law.alpha == (3.0, 4.0, 5.0) and d.position.sliding_law.beta == (2.0, 2.0, 2.0)
+
+
+@pytest.mark.parametrize("name", ["pp", "pp_output_ism", "bsdo"])
+def test_controller_is_the_composition_at_random_states(name, any_airframe):
+    """Away from hover, on both airframes: the step's commands are the inverse map
+    (Eqs. 33-36) of u = -f + nu, with nu the design's law on the error coordinates."""
+    d = load_design(DESIGNS / f"{name}.yaml", airframe=any_airframe)
+    ctrl, lin = d.controller, d.linearization
+    rng = np.random.default_rng(12)
+    c_P = ca.SX.sym("c", len(d.position.law.state_names))
+    c_Y = ca.SX.sym("c", len(d.yaw.law.state_names))
+    eP, eY = ca.SX.sym("e", 12), ca.SX.sym("e", 2)
+    nuP = ca.Function("nuP", [c_P, eP], [d.position.law.expressions(c_P, eP, 1, d.sample_time)[0]])
+    nuY = ca.Function("nuY", [c_Y, eY], [d.yaw.law.expressions(c_Y, eY, 1, d.sample_time)[0]])
+    for _ in range(5):
+        xi = lin.random_extended_state(rng)
+        ref = rng.normal(size=18)
+        state = ctrl.initial_state()
+        state[0:2] = xi[12:14]
+        u, _, _, status = ctrl.step(state, xi[:12], ref)
+        e_P, e_psi = (np.asarray(a).ravel() for a in lin.error_coordinates(xi, ref))
+        f_P, f_psi = (np.asarray(a).ravel() for a in lin.drift(xi, ref))
+        uP = -f_P + np.asarray(nuP(np.zeros(c_P.numel()), e_P)).ravel()
+        upsi = -f_psi + np.asarray(nuY(np.zeros(c_Y.numel()), e_psi)).ravel()
+        expected = np.asarray(lin.commands(xi[:12], xi[12], xi[13], uP, upsi)).ravel()
+        if any_airframe.actuator_lower is not None:
+            expected = np.clip(expected, any_airframe.actuator_lower, any_airframe.actuator_upper)
+        np.testing.assert_allclose(np.asarray(u).ravel(), expected, rtol=1e-9, atol=1e-12)
+
+
+def test_heading_modulo_two_pi_gives_the_same_command(designs):
+    """e_psi1 is wrapped: psi and psi + 2 pi (as a flight computer may report it) command alike."""
+    ctrl = designs["pp"].controller
+    meas = np.zeros(12)
+    meas[8] = -0.01
+    a = np.asarray(ctrl.step(ctrl.initial_state(), meas, np.zeros(18))[0]).ravel()
+    meas[8] += 2 * np.pi
+    b = np.asarray(ctrl.step(ctrl.initial_state(), meas, np.zeros(18))[0]).ravel()
+    np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-12)
+    assert abs(a[3]) < 0.1
+
+
+def test_bsdo_observers_reject_constant_disturbance(designs):
+    """Sec. 4.1.6: with its observers running, BSDO removes a constant d = [Delta_F; M_p]
+    from the output of the linear error system (29)."""
+    dist = np.array([0.5, -0.3, 0.2, 1.0, -2.0, 0.5])
+    assert np.max(np.abs(_linear_rollout(designs["bsdo"], dist))) < 1e-8
+
+
+def test_per_axis_poles_may_repeat(tmp_path):
+    """Poles per axis are placed on one chain and repeated: a double pole within an axis
+    (which would be 6 poles for rank B = 3 on the 12-state system) is fine."""
+    pos = "  nominal: {method: pole_placement, poles: [-2, -2, -15, -30]}"
+    d = load_design(_write(tmp_path, BASE.format(position=pos, yaw=PP_YAW)))
+    ev = np.sort(np.linalg.eigvals(d.systems.position.A + d.systems.position.B @ d.position.K).real)
+    np.testing.assert_allclose(ev, np.repeat([-30, -15, -2, -2], 3), rtol=1e-5)
+
+
+def test_ragged_matrix_and_design_errors_name_file_and_key(tmp_path):
+    pos = "  nominal: {method: gain, K: [[1, 2], [3]]}"
+    with pytest.raises(ConfigError, match=r"position\.nominal\.K: expected a matrix with rows of equal length"):
+        load_design(_write(tmp_path, BASE.format(position=pos, yaw=PP_YAW)))
+    pos = "  nominal: {method: hinf, Q: [100, 100, 50, 30], R: 1, gamma: 10}"
+    with pytest.raises(SynthesisError) as info:
+        load_design(_write(tmp_path, BASE.format(position=pos, yaw=PP_YAW), "h.yaml"))
+    assert "h.yaml: position" in str(info.value) and info.value.status is not None
+
+
+def test_verify_hinf_checks(designs):
+    """The nominal H-inf norm is recomputed from K (90.8 <= gamma); the sliding loop of
+    the output manifold has a larger w -> z norm (reported), the projection's is the same."""
+    out = {c.name: c for c in verify(designs["hinf_output_ism"]).checks if c.channel == "position"}
+    proj = {c.name: c for c in verify(designs["hinf_ism"]).checks if c.channel == "position"}
+    assert out["hinf_gamma"].passed and out["hinf_gamma"].value == pytest.approx(90.83, rel=1e-3)
+    assert proj["hinf_sliding"].value == pytest.approx(proj["hinf_gamma"].value, rel=1e-6)
+    assert out["hinf_sliding"].passed is None and out["hinf_sliding"].value > 5 * out["hinf_gamma"].value

@@ -32,7 +32,7 @@ N = 4
 def small_study(tmp_path_factory):
     """Two paper designs and an unstable one, 2 s, perturbed plant (10 % on everything)."""
     tmp = tmp_path_factory.mktemp("mc_study")
-    unstable = design_variant(tmp, "pp", "pp_unstable", ("poles: [-15, -30]", "poles: [10, -30]"))
+    unstable = design_variant(tmp, "pp", "pp_unstable", ("poles: [-1, -4, -15, -30]", "poles: [10, -4, -15, -30]"))
     study = {
         "name": "mc_test",
         "airframe": str(ROOT / "models" / "jiang2019.yaml"),

@@ -47,7 +47,7 @@ class _Collector(HTMLParser):
 @pytest.fixture(scope="module")
 def report_dir(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("report")
-    unstable = design_variant(tmp, "pp", "pp_unstable", ("poles: [-15, -30]", "poles: [2, -30]"))
+    unstable = design_variant(tmp, "pp", "pp_unstable", ("poles: [-1, -4, -15, -30]", "poles: [3, -4, -15, -30]"))
     study = {
         "name": "report_test",
         "airframe": str(ROOT / "models" / "jiang2019.yaml"),

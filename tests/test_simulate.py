@@ -60,10 +60,12 @@ def paper_scenario(duration=3.0, seed=7, **kw) -> Scenario:
 
 
 def unstable_design_file(tmp_path: Path) -> Path:
-    """PP (Sec. 4.1.1) with a yaw pole in the right half plane: poles [2, -30]."""
+    """PP (Sec. 4.1.1) with a position pole in the right half plane: poles [3, -4, -15, -30]
+    (an unstable yaw pole no longer diverges: with the heading error wrapped, the loop
+    settles pointing backwards, e_psi1 = pi, which verify flags as not Hurwitz)."""
     text = (DESIGNS / "pp.yaml").read_text()
     text = text.replace("name: pp\n", "name: pp_unstable\n")
-    text = text.replace("poles: [-15, -30]", "poles: [2, -30]")
+    text = text.replace("poles: [-1, -4, -15, -30]", "poles: [3, -4, -15, -30]")
     text = text.replace("../../models/jiang2019.yaml", str(ROOT / "models" / "jiang2019.yaml"))
     p = tmp_path / "pp_unstable.yaml"
     p.write_text(text)
@@ -177,7 +179,7 @@ def test_same_seed_same_result_bit_for_bit(paper_loop, build_cache):
 
 # ----------------------------------------------------------------------------- divergence
 def test_unstable_design_is_reported_diverged(tmp_path, jiang_airframe):
-    """A yaw pole at +2 (Sec. 4.1.1 design perturbed) diverges; nothing is raised.
+    """A position pole at +3 (Sec. 4.1.1 design perturbed) diverges; nothing is raised.
 
     The run is marked at the first unhealthy sample with its reason; results after it are
     NaN, and the metrics use the part before it and carry the flag.
@@ -188,7 +190,7 @@ def test_unstable_design_is_reported_diverged(tmp_path, jiang_airframe):
     k = r.divergence_index
     assert 0 < k < r.n_steps
     assert r.divergence_time == pytest.approx(r.t[k])
-    assert 1.0 < r.divergence_time < 6.0
+    assert 0.1 < r.divergence_time < 6.0
     assert r.divergence_reason and f"t = {r.divergence_time:.6g} s" in r.divergence_reason
     assert r.health[k] != HEALTH_OK and np.all(r.health[:k] == HEALTH_OK)
     assert np.all(np.isfinite(r.x[:k])) and np.all(np.isnan(r.x[k + 1:]))

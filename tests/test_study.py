@@ -119,8 +119,8 @@ def test_relative_design_paths_and_duplicate_names(tmp_path):
 
 # ----------------------------------------------------------------------------- running
 def test_run_study_reports_diverged_and_failed_designs(tmp_path):
-    """A right-half-plane yaw pole diverges, a singular G B fails to build; the study goes on."""
-    unstable = design_variant(tmp_path, "pp", "pp_unstable", ("poles: [-15, -30]", "poles: [2, -30]"))
+    """A right-half-plane position pole diverges, a singular G B fails to build; the study goes on."""
+    unstable = design_variant(tmp_path, "pp", "pp_unstable", ("poles: [-1, -4, -15, -30]", "poles: [3, -4, -15, -30]"))
     broken = design_variant(
         tmp_path, "pp_ism", "pp_ism_singular",
         ("  ism:\n    manifold: projection\n", "  ism:\n    manifold: {matrix: [" + ", ".join(
@@ -135,7 +135,7 @@ def test_run_study_reports_diverged_and_failed_designs(tmp_path):
     assert [e.name for e in res] == ["pp_unstable", "pp_ism_singular", "pp_output_ism"]
     bad = res.entry("pp_unstable")
     assert bad.ok and bad.diverged and bad.metrics.diverged
-    assert 1.0 < bad.result.divergence_time < 5.0 and bad.result.divergence_reason
+    assert 0.1 < bad.result.divergence_time < 5.0 and bad.result.divergence_reason
     failed = res.entry("pp_ism_singular")
     assert not failed.ok and failed.error_stage == "design" and "singular" in failed.error
     good = res.entry("pp_output_ism")

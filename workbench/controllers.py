@@ -9,13 +9,16 @@
 * ``meas``: the measured plant state [P, V, Theta, omega] (12; flapping states are not
   measured, Assumption 2 is full state feedback of the rigid body).
 * ``ref``: the reference vector (18) of :mod:`workbench.linearization`.
-* ``u_c``: [col, lon, lat, ped], clipped to the airframe's actuator limits if it has any.
+* ``u_c``: [col, lon, lat, ped], clipped to the airframe's actuator limits if it has any;
+  then the dynamic extension continues from the thrust of the clipped collective (the
+  sliding-mode integrators are not protected against wind-up: see the issue notes).
 * ``aux``: e_P (12), e_psi (2), s_P, s_psi (the sliding variables, if any), u_P (3), u_psi.
 * ``status``: 0 when the law is defined; 1 when T_m <= T_MIN_FRACTION m g (the decoupling
   map, Eq. 33, divides by T_m); 2 when |cos phi| or |cos theta| < COS_MIN (Eqs. 7, 34).
 
-The simulator, the verifier and the C generator all use this one Function. The law is
-time invariant: time enters only through ``ref``.
+The simulator and the C generator use this one Function; the verifier checks the laws it
+is built from (:mod:`workbench.verify`). The law is time invariant: time enters only through
+``ref``.
 """
 
 from __future__ import annotations
@@ -99,10 +102,13 @@ class Controller:
         u_psi = -f_psi + nu_psi
         v = lin.transition_inputs(xi, u_P, u_psi)
         u_c = lin.commands_from_transition(meas, T, v)
+        Tdd = v[3]
+        T_now = T
         if self.actuator_lower is not None:
             u_c = ca.fmin(ca.fmax(u_c, ca.DM(self.actuator_lower)), ca.DM(self.actuator_upper))
-        Tdd = v[3]
-        state_next = ca.vertcat(T + Ts * Td + 0.5 * Ts**2 * Tdd, Td + Ts * Tdd, 1, sP_next, sY_next)
+            # the extension integrates the thrust the clipped collective really makes
+            T_now = lin.model.thrust(meas[3:6], u_c[0])
+        state_next = ca.vertcat(T_now + Ts * Td + 0.5 * Ts**2 * Tdd, Td + Ts * Tdd, 1, sP_next, sY_next)
         aux = ca.vertcat(e_P, e_psi, s_P, s_psi, u_P, u_psi)
         t_min = T_MIN_FRACTION * af.mass * af.gravity
         cos_ok = ca.logic_and(ca.fabs(ca.cos(meas[6])) > COS_MIN, ca.fabs(ca.cos(meas[7])) > COS_MIN)

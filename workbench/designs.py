@@ -192,10 +192,14 @@ class DesignSpec(Frozen):
     @field_validator("name")
     @classmethod
     def _identifier(cls, v: str) -> str:
-        import re
+        from .codegen.emit import _check_name  # the C prefix rule: one rule for both
+        from .errors import CodegenError
 
-        if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", v) is None:
-            raise ValueError(f"expected an identifier [A-Za-z_][A-Za-z0-9_]*, found {v!r}")
+        try:
+            _check_name(v)
+        except CodegenError as exc:
+            raise ValueError(f"expected a C identifier [A-Za-z][A-Za-z0-9_]* that is not a keyword (the design's "
+                             f"name prefixes its C symbols), found {v!r}") from exc
         return v
 
     @model_validator(mode="after")
@@ -221,6 +225,7 @@ class ChannelDesign:
     sliding_law: SecondOrderLaw | BoundaryLayerLaw | None = None
     disturbance_rate_bound: float = 0.0
     synthesis_spec: Any = None
+    hinf_plant: tuple | None = None  # (Bw, Cz, Dz) of an H-inf synthesis
 
 
 @dataclass(frozen=True)
@@ -258,9 +263,19 @@ class Design:
 
 
 # ----------------------------------------------------------------------------- building
+def _array(values, key: str, source: str) -> np.ndarray:
+    """A numeric array of a design file; a ragged matrix is a ConfigError naming the key."""
+    try:
+        return np.asarray(values, dtype=float)
+    except ValueError:
+        lengths = [len(r) if isinstance(r, (list, tuple)) else 1 for r in values]
+        raise ConfigError(f"expected a matrix with rows of equal length, found row lengths {lengths}",
+                          file=source, key=key) from None
+
+
 def _per_axis(values, sys: ErrorSystem, what: str, key: str, source: str) -> np.ndarray:
     """Expand r per-axis values to n (repeat for every axis), or accept n values."""
-    v = np.asarray(values, dtype=float)
+    v = _array(values, key, source)
     r = sys.n // sys.m
     if v.ndim == 1 and v.size == r:
         return np.kron(v, np.ones(sys.m)) if what == "poles" else np.kron(np.diag(v), np.eye(sys.m))
@@ -275,7 +290,7 @@ def _per_axis(values, sys: ErrorSystem, what: str, key: str, source: str) -> np.
 
 
 def _gain_matrix(K, sys: ErrorSystem, key: str, source: str) -> np.ndarray:
-    K = np.asarray(K, dtype=float)
+    K = _array(K, key, source)
     r = sys.n // sys.m
     if K.ndim == 1 and K.size == r:
         return np.kron(K.reshape(1, r), np.eye(sys.m))
@@ -287,12 +302,32 @@ def _gain_matrix(K, sys: ErrorSystem, key: str, source: str) -> np.ndarray:
     )
 
 
-def _synthesise(spec, sys: ErrorSystem, key: str, source: str) -> tuple[np.ndarray, GainResult | None]:
+def _axis_system(sys: ErrorSystem) -> tuple[np.ndarray, np.ndarray] | None:
+    """(A1, B1) of one axis when the system is m identical decoupled chains (Eq. 29)."""
+    m = sys.m
+    A1, B1 = sys.A[::m, ::m], sys.B[::m, ::m]
+    if np.array_equal(np.kron(A1, np.eye(m)), sys.A) and np.array_equal(np.kron(B1, np.eye(m)), sys.B):
+        return A1, B1
+    return None
+
+
+def _synthesise(spec, sys: ErrorSystem, key: str, source: str):
+    """(K, GainResult or None, H-inf plant (Bw, Cz, Dz) or None)."""
     if isinstance(spec, PolePlacementSpec):
-        res = place_poles(sys.A, sys.B, _per_axis(spec.poles, sys, "poles", f"{key}.poles", source))
+        axis = _axis_system(sys)
+        r = sys.n // sys.m
+        if axis is not None and len(spec.poles) == r:
+            # per axis: place on one chain and repeat (a pole repeated within an axis
+            # would otherwise appear m * k times, more than rank B allows)
+            res1 = place_poles(axis[0], axis[1], spec.poles)
+            K = np.kron(np.asarray(res1.K), np.eye(sys.m))
+            res = GainResult(K=K, method="pole_placement", closed_loop_eigenvalues=np.linalg.eigvals(sys.A + sys.B @ K),
+                             solver=res1.solver, solver_status=res1.solver_status, info=dict(res1.info, per_axis=True))
+        else:
+            res = place_poles(sys.A, sys.B, _per_axis(spec.poles, sys, "poles", f"{key}.poles", source))
     elif isinstance(spec, LqrSpec):
         Q = _per_axis(spec.Q, sys, "Q", f"{key}.Q", source)
-        R = np.atleast_2d(np.asarray(spec.R, dtype=float))
+        R = np.atleast_2d(_array(spec.R, f"{key}.R", source))
         R = R[0, 0] * np.eye(sys.m) if R.size == 1 else R
         if R.shape != (sys.m, sys.m):
             raise ConfigError(f"expected a scalar or {sys.m}x{sys.m} R, found shape {R.shape}", file=source, key=f"{key}.R")
@@ -306,28 +341,27 @@ def _synthesise(spec, sys: ErrorSystem, key: str, source: str) -> tuple[np.ndarr
         Cz = np.vstack([Qw, np.zeros((sys.m, sys.n))])
         Dz = np.vstack([np.zeros((sys.n, sys.m)), np.sqrt(spec.R) * np.eye(sys.m)])
         res = hinf_state_feedback(sys.A, sys.B, Bw, Cz, Dz, gamma=None if spec.gamma == "min" else spec.gamma)
+        return np.asarray(res.K), res, (Bw, Cz, Dz)
     else:
-        return _gain_matrix(spec.K, sys, f"{key}.K", source), None
-    return np.asarray(res.K), res
+        return _gain_matrix(spec.K, sys, f"{key}.K", source), None, None
+    return np.asarray(res.K), res, None
 
 
 def _channel(spec: ChannelSpec, sys: ErrorSystem, observer: ObserverSpec | None, key: str, source: str, prefix: str) -> ChannelDesign:
     if spec.backstepping is not None:
         law = BacksteppingObserverLaw(sys, tuple(spec.backstepping.gains), observer.k_f, prefix=prefix)
         return ChannelDesign(system=sys, kind="backstepping", law=law)
-    try:
-        K, gain = _synthesise(spec.nominal, sys, f"{key}.nominal", source)
-    except (DesignError, SynthesisError) as exc:
-        raise type(exc)(f"{source}: {key}.nominal: {exc}") from exc
+    K, gain, hinf_plant = _synthesise(spec.nominal, sys, f"{key}.nominal", source)
     if spec.ism is None:
-        return ChannelDesign(system=sys, kind="nominal", law=NominalLaw(sys, K), K=K, gain=gain, synthesis_spec=spec.nominal)
+        return ChannelDesign(system=sys, kind="nominal", law=NominalLaw(sys, K), K=K, gain=gain,
+                             synthesis_spec=spec.nominal, hinf_plant=hinf_plant)
     ism = spec.ism
     if ism.manifold == "projection":
         G, manifold = projection_manifold(sys), "projection"
     elif ism.manifold == "output":
         G, manifold = output_manifold(sys, K), "output"
     else:
-        G, manifold = np.asarray(ism.manifold.matrix, dtype=float), "matrix"
+        G, manifold = _array(ism.manifold.matrix, f"{key}.ism.manifold.matrix", source), "matrix"
         if G.shape != (sys.m, sys.n):
             raise ConfigError(f"expected a {sys.m}x{sys.n} matrix G, found shape {G.shape}", file=source, key=f"{key}.ism.manifold.matrix")
     check_gb(G, sys, label=f"G of {key}")
@@ -346,7 +380,7 @@ def _channel(spec: ChannelSpec, sys: ErrorSystem, observer: ObserverSpec | None,
     return ChannelDesign(
         system=sys, kind="ism", law=IsmLaw(sys, K, G, law, prefix=prefix), K=K, gain=gain, G=G,
         manifold=manifold, sliding_law=law, disturbance_rate_bound=ism.disturbance_rate_bound,
-        synthesis_spec=spec.nominal,
+        synthesis_spec=spec.nominal, hinf_plant=hinf_plant,
     )
 
 
@@ -354,8 +388,15 @@ def design_from_spec(spec: DesignSpec, airframe: Airframe, *, source: str = "<de
     """Build a :class:`Design`: linearization, error systems, gains, manifolds, laws."""
     lin = FeedbackLinearization(HeliModel(airframe, flapping=False))
     systems = error_systems(lin)
-    position = _channel(spec.position, systems.position, spec.observer, "position", source, "P_")
-    yaw = _channel(spec.yaw, systems.yaw, spec.observer, "yaw", source, "psi_")
+    channels = {}
+    for key, prefix in (("position", "P_"), ("yaw", "psi_")):
+        try:
+            channels[key] = _channel(getattr(spec, key), getattr(systems, key), spec.observer, key, source, prefix)
+        except (DesignError, SynthesisError) as exc:
+            named = type(exc)(f"{source}: {key}: {exc}")
+            named.__dict__.update(exc.__dict__)  # keep solver, status, hint ...
+            raise named from exc
+    position, yaw = channels["position"], channels["yaw"]
     return Design(spec=spec, airframe=airframe, systems=systems, linearization=lin, position=position, yaw=yaw, source=source)
 
 

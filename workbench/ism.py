@@ -75,16 +75,18 @@ def check_gb(G: np.ndarray, sys: ErrorSystem, label: str = "G") -> tuple[float, 
     return det, cond
 
 
-def theorem2_residual(sys: ErrorSystem, K: np.ndarray, G: np.ndarray) -> float:
-    """Steady output residual gain of Theorem 2: ||C (A+BK)^-1 [-B (GB)^-1 G B_d + B_d]||_2.
+def theorem2_residual(sys: ErrorSystem, K: np.ndarray, G: np.ndarray, norm: int | str = 2) -> float:
+    """Steady output residual of Theorem 2: ||C (A+BK)^-1 [-B (GB)^-1 G B_d + B_d]||.
 
-    Zero (to rounding) for the output manifold of Eq. (27); for G = B^T it is the gain
-    from constant unmatched disturbances to the steady output error.
+    ``norm`` is passed to :func:`numpy.linalg.norm`: 2 (default) is the worst-direction
+    gain from a constant disturbance to the steady output; ``"fro"`` the Frobenius norm
+    (the value NOTES.md quotes, ~0.65 for G = B^T with the PP gain, sqrt(3) x 679/1800).
+    Zero (to rounding) for the output manifold of Eq. (27).
     """
     Acl = sys.A + sys.B @ K
     GB = G @ sys.B
     M = -sys.B @ np.linalg.solve(GB, G @ sys.Bd) + sys.Bd
-    return float(np.linalg.norm(sys.C @ np.linalg.solve(Acl, M), 2))
+    return float(np.linalg.norm(sys.C @ np.linalg.solve(Acl, M), norm))
 
 
 # --------------------------------------------------------------------- sliding laws

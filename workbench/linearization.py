@@ -198,7 +198,9 @@ class FeedbackLinearization:
         psid = [ref[15 + k] for k in range(3)]
         pos = [ca.vertcat(*[chains[i][k] for i in range(3)]) for k in range(4)]
         e_P = ca.vertcat(*[pos[k] - Pd[k] for k in range(4)])  # e_P1..e_P4 stacked
-        e_psi = ca.vertcat(chains[3][0] - psid[0], chains[3][1] - psid[1])
+        # the heading error wrapped to (-pi, pi]: a flight computer reports psi modulo 2 pi
+        dpsi = chains[3][0] - psid[0]
+        e_psi = ca.vertcat(ca.atan2(ca.sin(dpsi), ca.cos(dpsi)), chains[3][1] - psid[1])
         f_Pe = ca.jtimes(pos[3], xi, f) - Pd[4]
         f_psi = ca.jtimes(chains[3][1], xi, f) - psid[2]
         D = ca.vertcat(ca.jtimes(pos[3], xi, g), ca.jtimes(chains[3][1], xi, g))
@@ -209,7 +211,11 @@ class FeedbackLinearization:
     # ------------------------------------------------------------ public Functions
     @cached_property
     def error_coordinates(self) -> ca.Function:
-        """(xi, ref) -> (e_P [12], e_psi [2]); e_P = [e_P1; e_P2; e_P3; e_P4], Eqs. (12)-(17)."""
+        """(xi, ref) -> (e_P [12], e_psi [2]); e_P = [e_P1; e_P2; e_P3; e_P4], Eqs. (12)-(17).
+
+        e_psi1 = psi - psi_d is wrapped to (-pi, pi] (atan2 of its sine and cosine), so a
+        heading measured modulo 2 pi gives the same command; its derivative is unchanged.
+        """
         xi, ref = self._lie["xi"], self._lie["ref"]
         D = self._derived
         return ca.Function(
@@ -271,11 +277,13 @@ class FeedbackLinearization:
         col = self.collective_for_thrust(V, T)
         u = ca.SX.sym("u", 4)
         wdot = m.rotational(omega, u, ca.DM.zeros(3))
-        B_full = ca.Function("B_of_u", [omega, u], [ca.jacobian(wdot, u)])
-        B_num = np.asarray(B_full(np.zeros(3), np.zeros(4)))
+        B_sym = ca.jacobian(wdot, u)
+        if ca.depends_on(B_sym, ca.vertcat(omega, u)):
+            raise ModelError("Eq. (11) must be affine in u_c with a constant B for the inverse map (36)")
+        B_num = np.asarray(ca.Function("B_of_u", [omega, u], [B_sym])(np.zeros(3), np.zeros(4)))
         B2 = B_num[:, 1:4]
         free = ca.substitute(wdot, u, ca.vertcat(col, 0, 0, 0))
-        rest = ca.DM(np.linalg.inv(B2)) @ (v[0:3] - free)
+        rest = ca.DM(np.linalg.solve(B2, np.eye(3))) @ (v[0:3] - free)
         uc = ca.vertcat(col, rest)
         return ca.Function(
             "commands_from_transition", [x, T, v], [uc], ["x", "T_m", "v"], ["u_c"]

@@ -14,8 +14,11 @@ Checks, per error subsystem (position, Eq. 29; yaw, Eq. 30):
   beta_i^2 / 2 > 0 for the design's disturbance-rate bound C_d;
 * ``layer_loop_gain`` (boundary-layer law): rho Ts / eps * lambda_max(GB GB^T) < 2, the
   forward-Euler stability limit inside the layer;
-* ``hinf_gamma`` (H-infinity designs): the achieved closed-loop norm, computed
-  independently, must not exceed gamma by more than 1 %.
+* ``hinf_gamma`` (H-infinity designs): the nominal loop's norm, recomputed from K,
+  must not exceed gamma by more than 1 %; ``hinf_sliding`` (informational) is the norm of
+  the loop that runs with ISM, the sliding motion of Eq. (26): with the output manifold
+  the equivalent control reshapes the disturbance path, so the LMI's bound does not carry
+  over.
 """
 
 from __future__ import annotations
@@ -28,7 +31,8 @@ import numpy as np
 from scipy.linalg import expm
 
 from .designs import ChannelDesign, Design
-from .ism import BoundaryLayerLaw, SecondOrderLaw
+from .ism import BoundaryLayerLaw, SecondOrderLaw, theorem2_residual
+from .synthesis import hinf_norm
 
 __all__ = ["Check", "Verification", "verify"]
 
@@ -126,9 +130,7 @@ def _channel_checks(label: str, ch: ChannelDesign, Ts: float) -> list[Check]:
     GB = G @ B
     cond = float(np.linalg.cond(GB))
     out.append(Check(label, "gb_condition", cond, "< 1e10", cond < 1e10, f"det(GB) = {np.linalg.det(GB):.4g}, manifold {ch.manifold}"))
-    Aclk = sys.A + B @ ch.K
-    R = sys.C @ np.linalg.solve(Aclk, -B @ np.linalg.solve(GB, G @ sys.Bd) + sys.Bd)
-    fro, two = float(np.linalg.norm(R, "fro")), float(np.linalg.norm(R, 2))
+    fro, two = theorem2_residual(sys, ch.K, G, "fro"), theorem2_residual(sys, ch.K, G, 2)
     out.append(Check(
         label, "output_residual", fro, "< 1e-9" if ch.manifold == "output" else "(reported)",
         (fro < 1e-9) if ch.manifold == "output" else None,
@@ -143,7 +145,10 @@ def _channel_checks(label: str, ch: ChannelDesign, Ts: float) -> list[Check]:
             note = (f"alpha - beta^2/2 = {slack:.4g}: on the edge of Theorem 1, no disturbance-rate"
                     " bound C_d > 0 is covered" if slack == 0 else f"alpha - beta^2/2 = {slack:.4g} < 0")
         else:
-            note = f"covers C_d up to {slack / max(float(np.max(np.linalg.norm(G @ sys.Bd, axis=1))), 1e-300):.4g}"
+            rows = np.linalg.norm(G @ sys.Bd, axis=1)
+            slacks = np.asarray(law.alpha) - np.asarray(law.beta) ** 2 / 2
+            bound = float(np.min(np.where(rows > 0, slacks / np.where(rows > 0, rows, 1), np.inf)))
+            note = f"covers C_d up to {bound:.4g}"
         out.append(Check(
             label, "reachability", worst, "> 0", worst > 0,
             f"Theorem 1 with C_d = {ch.disturbance_rate_bound:g}, ||G B_d|| = {np.linalg.norm(G @ sys.Bd, 2):.4g}; {note}",
@@ -153,12 +158,28 @@ def _channel_checks(label: str, ch: ChannelDesign, Ts: float) -> list[Check]:
         out.append(Check(label, "layer_loop_gain", g, "< 2", g < 2, f"rho Ts / eps = {law.rho * Ts / law.epsilon:.4g} times lambda_max(GB GB^T)"))
     if ch.gain is not None and ch.gain.gamma is not None:
         out.append(_gamma_check(label, ch))
+        out.append(_sliding_hinf_check(label, ch))
     return out
 
 
 def _gamma_check(label: str, ch: ChannelDesign) -> Check:
-    g, achieved = ch.gain.gamma, ch.gain.achieved_hinf_norm
-    return Check(label, "hinf_gamma", achieved, f"<= 1.01 gamma = {1.01 * g:.5g}", achieved <= 1.01 * g, f"gamma of the LMI {g:.5g}; norm computed independently")
+    """The nominal loop's H-inf norm, recomputed here from K (independently of the LMI)."""
+    g = ch.gain.gamma
+    Bw, Cz, Dz = ch.hinf_plant
+    sys = ch.system
+    achieved = hinf_norm(sys.A + sys.B @ ch.K, Bw, Cz + Dz @ ch.K, np.zeros((Cz.shape[0], Bw.shape[1])))
+    return Check(label, "hinf_gamma", achieved, f"<= 1.01 gamma = {1.01 * g:.5g}", achieved <= 1.01 * g,
+                 f"nominal loop A + B K (the LMI's); gamma of the LMI {g:.5g}")
+
+
+def _sliding_hinf_check(label: str, ch: ChannelDesign) -> Check:
+    """The H-inf norm from w to z of the loop that runs: the sliding motion (26)."""
+    Bw, Cz, Dz = ch.hinf_plant
+    sys, G = ch.system, ch.G
+    P = np.linalg.solve(G @ sys.B, G @ Bw)  # equivalent control u1 = -(GB)^-1 G Bw w
+    n = hinf_norm(sys.A + sys.B @ ch.K, Bw - sys.B @ P, Cz + Dz @ ch.K, -Dz @ P)
+    return Check(label, "hinf_sliding", n, "(reported)", None,
+                 f"w -> z with the ISM equivalent control (Eq. 26), manifold {ch.manifold}; gamma of the LMI {ch.gain.gamma:.5g}")
 
 
 def verify(design: Design) -> Verification:

@@ -1,6 +1,7 @@
 # Not in the paper: the H-infinity nominal gain of Sec. 4.1.4 with the output manifold
-# (Eq. 27) instead of the projection: the unmatched disturbance is removed from the outputs
-# (Theorem 2) while the nominal loop keeps its H-inf bound.
+# (Eq. 27) instead of the projection: constant disturbances are removed from the outputs
+# (Theorem 2). The H-inf bound holds for the nominal loop A + B K only: with the output
+# manifold the equivalent control reshapes the disturbance path (verify reports both).
 name: hinf_output_ism
 description: "H-infinity (gamma = 91.124) + output ISM, alpha = beta = 2"
 airframe: ../../models/jiang2019.yaml
