@@ -97,9 +97,11 @@ def test_output_ism_removes_steady_offset_in_nonlinear_loop(designs):
 
 
 # ----------------------------------------------------------------------------- backends
-def test_compiled_equals_python_loop(paper_loop, build_cache):
-    """The compiled mapaccum rollout equals a step-by-step loop over the same Function."""
-    sc = paper_scenario(3.0)
+@pytest.mark.parametrize("duration", [3.0, 2.5])
+def test_compiled_equals_python_loop(paper_loop, build_cache, duration):
+    """The compiled mapaccum rollout equals a step-by-step loop over the same Function
+    (2.5 s: the last chunk of 1000 samples is padded and cut)."""
+    sc = paper_scenario(duration)
     a = paper_loop.run(sc, backend="compiled", cache_dir=build_cache)
     b = paper_loop.run(sc, backend="python")
     assert not a.diverged and not b.diverged

@@ -21,7 +21,10 @@ with identical content.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import hashlib
+import platform
 import os
 import shutil
 import subprocess
@@ -96,12 +99,28 @@ def generate_source(function: ca.Function) -> str:
     return cg.dump()
 
 
+@functools.lru_cache(maxsize=8)
+def compiler_version(compiler: str) -> str:
+    """``COMPILER -dumpfullversion`` (or ``--version``), for the cache key."""
+    for flag in ("-dumpfullversion", "--version"):
+        try:
+            out = subprocess.run([compiler, flag], check=True, capture_output=True, text=True).stdout.strip()
+            if out:
+                return out.splitlines()[0]
+        except (OSError, subprocess.CalledProcessError):
+            continue
+    return "unknown"
+
+
 def source_key(source: str, command: tuple[str, ...]) -> str:
-    """SHA-256 (hex) of the C source, the compiler command line and the CasADi version."""
+    """SHA-256 (hex) of the C source, the compiler command line, the compiler's version,
+    the machine architecture and the CasADi version (a shared cache on a cluster of mixed
+    hosts never serves a library built for another)."""
     h = hashlib.sha256()
     h.update(source.encode())
     h.update(b"\0")
     h.update("\0".join(command).encode())
+    h.update(b"\0" + compiler_version(command[0]).encode() + b"\0" + platform.machine().encode())
     h.update(b"\0casadi " + ca.__version__.encode())
     return h.hexdigest()
 
@@ -133,6 +152,23 @@ class CompiledFunction:
     source_size: int
     compiled: bool
     build_time: float
+
+
+@contextlib.contextmanager
+def _file_lock(path: Path):
+    """An exclusive lock on ``path`` (fcntl; a no-op where it is not available), so that
+    worker processes sharing a cache build each library once."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    with open(path, "a") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
 def compile_function(
@@ -181,7 +217,7 @@ def compile_function(
     lib = root / f"{stem}.so"
     c_file = root / f"{stem}.c"
     compiled = False
-    with _lock:
+    with _lock, _file_lock(root / f"{stem}.lock"):  # threads of this process, and other processes
         if not lib.is_file():
             fd, tmp_c = tempfile.mkstemp(prefix=stem, suffix=".c", dir=root)
             with os.fdopen(fd, "w") as fh:
@@ -192,15 +228,16 @@ def compile_function(
                     [exe, *flags, "-shared", "-fPIC", tmp_c, "-o", tmp_so, "-lm"],
                     check=True, capture_output=True, text=True,
                 )
+                os.replace(tmp_c, c_file)
+                os.replace(tmp_so, lib)
             except subprocess.CalledProcessError as exc:
-                Path(tmp_c).unlink(missing_ok=True)
-                Path(tmp_so).unlink(missing_ok=True)
                 raise CodegenError(
                     f"compiling {name} failed ({compiler} exit {exc.returncode}): "
                     f"{(exc.stderr or '').strip()[:2000]}"
                 ) from exc
-            os.replace(tmp_c, c_file)
-            os.replace(tmp_so, lib)
+            finally:
+                Path(tmp_c).unlink(missing_ok=True)
+                Path(tmp_so).unlink(missing_ok=True)
             _compiles += 1
             compiled = True
         elif not c_file.is_file():  # library present, source removed: restore it
