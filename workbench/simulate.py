@@ -883,6 +883,14 @@ class ClosedLoop:
             "airframe": self.airframe.name,
             "casadi": ca.__version__,
         } | ({"build": info} if info else {})
+        if self.parametric and plant is not None:  # the plant is not the scenario's nominal one
+            n_p = len(PARAMETER_NAMES)
+            settings |= {
+                "airframe": f"{self.airframe.name}, perturbed (plant parameters given)",
+                "uncertainty": "given with the plant parameters",
+                "plant_parameters": dict(zip(PARAMETER_NAMES, map(float, extra[0][:n_p]))),
+                "uncertainty_matrix": extra[0][n_p : n_p + 54].reshape(9, 6).T.tolist(),
+            }
         timing = {"prepare": prepare, "build": build, "run": run_time}
         t_post = time.perf_counter()
         result = self._assemble(
