@@ -208,5 +208,9 @@ class IsmLaw(ErrorLaw):
             q = ca.DM(GB.T) @ s
             u1 = -self.law.rho * q / ca.fmax(ca.norm_2(q), self.law.epsilon)
             extra = []
+        # forward Euler on purpose: in steady state it forces G (A + BK) e = 0, i.e. C e = 0
+        # with G of Eq. (27) (Theorem 2). The ZOH-exact integral G (Phi + Gamma K - I) e
+        # keeps s exactly constant without disturbance but moves the steady output off zero
+        # (measured: 4e-3 m under the test's constant disturbance).
         sigma_next = sigma + Ts * (G @ Acl @ e)
         return u0 + u1, ca.vertcat(sigma_next, *extra), s
