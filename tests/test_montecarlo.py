@@ -178,3 +178,36 @@ def test_study_report_gains_robustness_section(reference_run, small_study, tmp_p
     assert main(["compare", str(small_study), "-o", str(tmp_path), "--quiet", "--campaign", str(reference_run.directory)]) == 0
     html = (tmp_path / "index.html").read_text()
     assert 'id="robustness"' in html and 'id="ranking-table"' in html and 'id="fig-rms-distribution"' in html
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["--samples", "0"], "samples: expected an integer >= 1"),
+        (["--samples", "2", "--workers", "0"], "workers: expected an integer >= 1"),
+        (["--samples", "2", "--seed", "-1"], "seed: expected an integer >= 0"),
+        (["--samples", "2", "--design", "pp"], "--design selects designs for --rerun"),
+        (["--rerun", "-1"], "rerun: expected an integer >= 0"),
+        (["--rerun", "0", "--samples", "3"], "expected no --samples"),
+    ],
+)
+def test_cli_bad_arguments_are_one_line(small_study, tmp_path, capsys, argv, words):
+    """Bad campaign arguments: exit 2, one line, and nothing written to the directory."""
+    from workbench.cli import main
+
+    out = tmp_path / "mc"
+    assert main(["montecarlo", str(small_study), "-o", str(out), "--quiet", *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and words in err
+    assert not (out / "campaign.json").exists()
+
+
+def test_rerun_into_campaign_directory_uses_its_seed(reference_run, small_study, capsys):
+    """`--rerun ID -o CAMPAIGN_DIR`: the campaign's seed, the report in DIR/rerun_ID."""
+    from workbench.cli import main
+
+    d = reference_run.directory
+    assert main(["montecarlo", str(small_study), "--rerun", "1", "--design", "pp", "-o", str(d), "--quiet"]) == 0
+    assert "(seed 7)" in capsys.readouterr().out
+    assert (d / "rerun_1" / "index.html").exists() and (d / "samples.csv").exists()
+    assert main(["montecarlo", str(small_study), "--rerun", "1", "--seed", "3", "-o", str(d), "--quiet"]) == 2
