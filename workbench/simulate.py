@@ -165,6 +165,14 @@ def _pos(value, what: str) -> float:
 
 
 # =============================================================================== scenario
+def whole_samples(duration: float, sample_time: float) -> int | None:
+    """``duration / sample_time`` when it is a whole number >= 1 (to 1e-9), else None."""
+    n = round(duration / sample_time)
+    if n < 1 or abs(n * sample_time - duration) > 1e-9 * max(1.0, duration):
+        return None
+    return int(n)
+
+
 @dataclass(frozen=True)
 class Scenario:
     """What is simulated: reference, disturbances, wind, horizon and plant settings.
@@ -278,13 +286,13 @@ class Scenario:
 
     def n_steps(self, sample_time: float) -> int:
         """Number of controller samples ``N = duration / Ts`` (must be a whole number)."""
-        n = round(self.duration / sample_time)
-        if n < 1 or abs(n * sample_time - self.duration) > 1e-9 * max(1.0, self.duration):
+        n = whole_samples(self.duration, sample_time)
+        if n is None:
             raise SimulationError(
                 f"duration {self.duration:g} s is not a whole number of sample times "
                 f"Ts = {sample_time:g} s"
             )
-        return int(n)
+        return n
 
     def settings(self) -> dict:
         """The scenario as plain data (stated with every result)."""

@@ -45,7 +45,7 @@ from .designs import Design, load_design, load_spec
 from .disturbances import WindModel
 from .errors import ConfigError, SimulationError
 from .metrics import Metrics, compute_metrics
-from .simulate import BACKENDS, DEFAULT_CHUNK, ClosedLoop, Scenario, SimResult
+from .simulate import BACKENDS, DEFAULT_CHUNK, ClosedLoop, Scenario, SimResult, whole_samples
 from .verify import Verification, verify
 
 __all__ = [
@@ -316,8 +316,7 @@ def study_from_spec(spec: StudySpec, *, base: str | PathLike[str] = ".", source:
         sample_times.append(dspec.sample_time)
 
     for Ts in sorted(set([sc.sample_time] if sc.sample_time is not None else sample_times)):
-        n = round(sc.duration / Ts)
-        if n < 1 or abs(n * Ts - sc.duration) > 1e-9 * max(1.0, sc.duration):
+        if whole_samples(sc.duration, Ts) is None:
             raise ConfigError(
                 f"expected a whole number of sample times Ts = {Ts:g} s, found duration {sc.duration:g} s "
                 f"({sc.duration / Ts:.6g} samples)", file=source, key="scenario.duration",
