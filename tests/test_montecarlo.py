@@ -9,6 +9,7 @@ sample ids); the paper's description of Delta (uniform on (-0.5, 0.5), Sec. 4).
 from __future__ import annotations
 
 import csv
+import dataclasses
 import os
 import signal
 import subprocess
@@ -21,8 +22,11 @@ import pytest
 import yaml
 
 from tests.test_study import DESIGNS, ROOT, design_variant
+from workbench.airframe import load_airframe
+from workbench.designs import load_design
 from workbench.errors import ConfigError
-from workbench.montecarlo import draw_sample, load_campaign, rerun_sample, run_campaign
+from workbench.montecarlo import ROW_FIELDS, draw_sample, load_campaign, rerun_sample, run_campaign
+from workbench.simulate import ClosedLoop
 from workbench.study import load_study
 
 N = 4
@@ -138,13 +142,92 @@ def test_killed_campaign_resumes_to_the_same_rows(small_study, cache, tmp_path):
     assert _table(out) == _table(whole.directory)
 
 
+def _perturbed_airframe_file(tmp: Path, factors: dict) -> Path:
+    """The sample's airframe written by hand: models/jiang2019.yaml read as plain YAML and
+    its numbers scaled by the drawn factors (not through draw_sample's dict)."""
+    raw = yaml.safe_load((ROOT / "models" / "jiang2019.yaml").read_text())
+    raw["name"] = "jiang2019_perturbed"
+    raw["mass"] = float(raw["mass"] * factors["mass"])
+    for k, key in enumerate(("Jxx", "Jyy", "Jzz", "Jxz")):
+        raw["inertia"][key] = float(raw["inertia"][key] * factors["inertia"][k])
+    raw["thrust"]["Z_w"] = float(raw["thrust"]["Z_w"] * factors["Z_w"])
+    raw["thrust"]["Z_col"] = float(raw["thrust"]["Z_col"] * factors["Z_col"])
+    for key, f in (("omega_coefficient", factors["omega_coefficient"]), ("control_matrix", factors["control_matrix"])):
+        raw["rotor"][key] = [[float(v * f[i][j]) for j, v in enumerate(row)] for i, row in enumerate(raw["rotor"][key])]
+    raw["flapping"]["tau_f"] = float(raw["flapping"]["tau_f"] * factors["tau_f"])
+    path = tmp / "perturbed.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return path
+
+
+def _fly(design, airframe, scenario):
+    """A non-parametric loop (the airframe's numbers baked in), CasADi VM rollout (no C)."""
+    return ClosedLoop.for_scenario(design, scenario, airframe=airframe).run(scenario, backend="vm")
+
+
+def _rms_and_max(res) -> tuple[float, float]:
+    """Table 2's index from the trajectory with plain numpy (not workbench.metrics)."""
+    e = np.linalg.norm(res.x[:, 0:3] - res.ref[:, 0:3], axis=1)
+    return float(np.sqrt(np.mean(e**2))), float(np.max(e))
+
+
+def test_samples_fly_the_perturbed_plant(reference_run, small_study, cache, tmp_path):
+    """A campaign row is the run of the *perturbed* plant of its sample.
+
+    Independent side: the sample's airframe written to a YAML file by hand from the drawn
+    factors, loaded, and flown by a non-parametric ClosedLoop (numbers baked in, VM
+    backend) with the sample's Delta (Eq. 37, B_wind = perturbed m x B_WIND_UNIT as the
+    module documents) and wind seed; its RMS and max error computed with plain numpy.
+    Tolerances: metrics rel 1e-14 (measured 0 to 1.5e-16 over 4 samples x 2 designs:
+    compiled C vs CasADi VM), trajectory 1e-12 of each state's range (measured 6e-16 to
+    9e-14). The nominal airframe with the same Delta and wind differs by 6e-3 (pp) and
+    3e-2 (pp_output_ism) in the RMS of sample 1 and by 0.6 to 1.7 of the range in the
+    trajectory, so a campaign (or a re-run) flying the nominal plant fails.
+    """
+    study = load_study(small_study)
+    sid = 1
+    sample = draw_sample(study, 7, sid)
+    af = load_airframe(_perturbed_airframe_file(tmp_path, sample.factors))
+    assert af.mass == pytest.approx(8.2 * sample.factors["mass"], rel=1e-15)
+    scenario = dataclasses.replace(study.scenario, seed=sample.wind_seed, uncertainty=sample.delta)
+    rows = {r["design"]: r for r in reference_run.rows if r["sample"] == sid}
+    with (reference_run.directory / "samples.csv").open(newline="") as fh:  # the raw file, read by csv
+        text = [r for r in csv.DictReader(fh) if r["sample"] == str(sid)]
+    assert {r["wind_seed"] for r in text} == {str(sample.wind_seed)}
+    assert {float(r["mass_factor"]) for r in text} == {sample.factors["mass"]}
+    for name in ("pp", "pp_output_ism"):
+        design = load_design(DESIGNS / f"{name}.yaml", airframe=study.airframe)  # designed for the nominal
+        res = _fly(design, af, scenario)
+        nominal = _fly(design, study.airframe, scenario)
+        rms, emax = _rms_and_max(res)
+        rms_nom, _ = _rms_and_max(nominal)
+        row = rows[name]
+        assert not row["diverged"] and not res.diverged
+        assert row["rms_position_error"] == pytest.approx(rms, rel=1e-14, abs=0)
+        assert row["max_position_error"] == pytest.approx(emax, rel=1e-14, abs=0)
+        assert abs(rms_nom - rms) > 1e-3 * rms, "the perturbation must be visible in the metric"
+        # the re-run of the sample, with its time series: the same trajectory
+        rerun = rerun_sample(small_study, 7, sid, designs=[name], cache_dir=cache).entry(name).result
+        assert rerun.settings["plant_parameters"]["mass"] == af.mass
+        assert rerun.settings["plant_parameters"]["B[0][2]"] == af.control_matrix[0, 2]
+        scale = np.max(np.abs(res.x[:, 0:12]), axis=0)
+        dev = np.max(np.abs(rerun.x[:, 0:12] - res.x[:, 0:12]), axis=0)
+        dev_nom = np.max(np.abs(nominal.x[:, 0:12] - res.x[:, 0:12]), axis=0)
+        assert np.all(dev <= 1e-12 * scale), dev / scale
+        assert np.max(dev_nom / scale) > 0.1
+
+
 def test_resume_refuses_another_seed(reference_run, small_study, cache):
     with pytest.raises(ConfigError, match="another study or seed"):
         run_campaign(small_study, N, reference_run.directory, seed=8, workers=1, cache_dir=cache)
 
 
 def test_worst_sample_reruns_alone(reference_run, small_study, cache):
-    """The worst sample of a design re-runs by its id to the same RMS, with time series."""
+    """The worst sample of a design re-runs by its id to the same RMS, with time series.
+
+    Wiring only: the re-run and the campaign fly the same parametric loop with the same
+    ``Sample.plant()``; that this is the perturbed plant is checked against an independent
+    airframe file by :func:`test_samples_fly_the_perturbed_plant`."""
     s = {x.design: x for x in reference_run.summaries()}["pp_output_ism"]
     row = [r for r in reference_run.rows if r["design"] == "pp_output_ism" and r["sample"] == s.worst_sample][0]
     res = rerun_sample(small_study, 7, s.worst_sample, designs=["pp_output_ism"], cache_dir=cache)
@@ -157,7 +240,19 @@ def test_load_campaign_and_report(reference_run, tmp_path):
     from workbench.report.robustness import write_robustness_report
 
     c = load_campaign(reference_run.directory)
-    assert [repr(r) for r in c.rows] == [repr(r) for r in reference_run.rows] and c.seed == 7  # repr: nan == nan
+    # the other side is the file read by the csv module and converted here, not by _parse
+    with (reference_run.directory / "samples.csv").open(newline="") as fh:
+        raw = list(csv.DictReader(fh))
+    assert c.seed == 7 and len(c.rows) == len(raw) == N * 3
+    num = lambda v: None if v == "" else float(v)  # noqa: E731
+    for got, text in zip(c.rows, raw):
+        assert (got["sample"], got["design"]) == (int(text["sample"]), text["design"])
+        assert got["diverged"] is (text["diverged"] == "1") and text["diverged"] in ("0", "1")
+        assert got["divergence_reason"] == text["divergence_reason"]
+        for k in ("rms_position_error", "max_position_error", "rms_yaw_error", "divergence_time", "mass_factor"):
+            assert got[k] == num(text[k]), k  # exact: the file holds repr(float)
+        if text["wind_seed"]:
+            assert got["wind_seed"] == int(text["wind_seed"])
     index = write_robustness_report(c, tmp_path)
     html = index.read_text()
     for needle in ('id="ranking-table"', 'id="percentile-table"', 'id="failure-table"', 'id="fig-rms-distribution"', "data:image/png;base64,"):
