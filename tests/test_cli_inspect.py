@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 import sympy as sp
+import yaml
 
 from tests.conftest import COUPLED_AIRFRAME, PAPER_AIRFRAME
 from workbench.cli import main
@@ -13,22 +17,74 @@ from workbench.linearization import FeedbackLinearization
 from workbench.model import HeliModel
 
 
-def test_inspect_prints_trim_eigenvalues_and_relative_degrees(capsys):
+def _eigenvalue_section(out: str) -> np.ndarray:
+    """The eigenvalues printed under "hover Jacobian eigenvalues", parsed from that section
+    alone (the parameter block above prints A's diagonal and Z_w too)."""
+    lines = out.splitlines()
+    starts = [i for i, ln in enumerate(lines) if ln.startswith("hover Jacobian eigenvalues")]
+    assert len(starts) == 1, "no (or more than one) eigenvalue section"
+    values = []
+    for ln in lines[starts[0] + 1 :]:
+        if not ln.strip():
+            break
+        m = re.fullmatch(r"\s*(\S+)\s+([+-]\S+)j", ln)
+        assert m, f"not an eigenvalue line: {ln!r}"
+        values.append(complex(float(m.group(1)), float(m.group(2))))
+    return np.array(values)
+
+
+def _hover_eigenvalues(path, flapping: bool) -> np.ndarray:
+    """Independent: the hover Jacobian of Eqs. (1)-(11), (38) is block-triangular (P <- V <-
+    Theta <- omega, nothing feeds back at hover, J^-1 (omega x J omega) is quadratic), so its
+    eigenvalues are 8 zeros (P, u, v, Theta), Z_w (w), and those of the rotor block: A of
+    Eq. (9) alone, or with flapping (38)
+        [[A, B[:, lon], B[:, lat]], [0 -1 0 | -1/tau_f 0], [-1 0 0 | 0 -1/tau_f]],
+    built with numpy from the YAML file read as plain data (not workbench.airframe)."""
+    raw = yaml.safe_load(Path(path).read_text())
+    A = np.array(raw["rotor"]["omega_coefficient"], dtype=float)
+    B = np.array(raw["rotor"]["control_matrix"], dtype=float)
+    if flapping:
+        tau = raw["flapping"]["tau_f"]
+        rotor = np.zeros((5, 5))
+        rotor[:3, :3], rotor[:3, 3], rotor[:3, 4] = A, B[:, 1], B[:, 2]
+        rotor[3, 1] = rotor[4, 0] = -1.0  # dbar_lon' = -q - ..., dbar_lat' = -p - ...
+        rotor[3, 3] = rotor[4, 4] = -1.0 / tau
+    else:
+        rotor = A
+    return np.concatenate([np.zeros(8), [raw["thrust"]["Z_w"]], np.linalg.eigvals(rotor)])
+
+
+def _assert_printed(printed: np.ndarray, want: np.ndarray) -> None:
+    """Printed with %.5g: each part within half a unit of its 5th significant digit."""
+    key = lambda z: (round(z.real, 3), round(z.imag, 3))  # noqa: E731
+    printed, want = sorted(printed, key=key), sorted(want, key=key)
+    assert len(printed) == len(want)
+    for got, ev in zip(printed, want):
+        for g, w in ((got.real, ev.real), (got.imag, ev.imag)):
+            tol = 0.5 * 10.0 ** (np.floor(np.log10(abs(w))) - 4) * 1.001 if abs(w) > 1e-9 else 1e-9
+            assert abs(g - w) <= tol, (printed, want)
+
+
+@pytest.mark.parametrize("path", [PAPER_AIRFRAME, COUPLED_AIRFRAME], ids=["jiang2019", "coupled"])
+@pytest.mark.parametrize("flapping", [True, False], ids=["flapping", "no_flapping"])
+def test_inspect_prints_the_hover_eigenvalues(capsys, path, flapping):
+    """The eigenvalue section holds exactly the analytic hover eigenvalues (block-triangular
+    Jacobian, :func:`_hover_eigenvalues`). Paper airframe without flapping: Table 1's
+    -48.1757, -25.5048, -0.9808 and Z_w = -0.7615; with Eq. (38) the roll and pitch rotor
+    pairs -29.088 +- 36.403j and -17.752 +- 28.886j."""
+    assert main(["inspect", str(path)] + ([] if flapping else ["--no-flapping"])) == 0
+    out = capsys.readouterr().out
+    assert f"hover Jacobian eigenvalues ({'with' if flapping else 'without'} flapping" in out
+    _assert_printed(_eigenvalue_section(out), _hover_eigenvalues(path, flapping))
+
+
+def test_inspect_prints_trim_and_relative_degrees(capsys):
+    """Hover trim T_m = m g = 8.2 x 9.8 = 80.36 N (Table 1); relative degrees (4, 4, 4, 2)
+    of Sec. 2.1."""
     assert main(["inspect", str(PAPER_AIRFRAME)]) == 0
     out = capsys.readouterr().out
     assert "relative degrees (x, y, z, psi) = (4, 4, 4, 2)" in out
     assert "hover trim (T_m = m g = 80.36 N" in out
-    # Table 1 rate damping appears among the hover eigenvalues (no flapping: exactly A's diagonal)
-    assert "-0.9808" in out
-
-
-def test_inspect_without_flapping_shows_rotor_damping(capsys):
-    """Without Eq. (38) the hover Jacobian has the diagonal of Table 1's omega coefficient
-    and Z_w among its eigenvalues (analytic: block-triangular at hover)."""
-    assert main(["inspect", str(PAPER_AIRFRAME), "--no-flapping"]) == 0
-    out = capsys.readouterr().out
-    for ev in ("-48.176", "-25.505", "-0.9808", "-0.7615"):
-        assert ev in out
 
 
 def test_inspect_bad_file_is_one_line_exit_2(capsys, tmp_path):
