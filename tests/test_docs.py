@@ -178,7 +178,7 @@ def anchors_of(text: str) -> set[str]:
 
 
 def unresolved_citations(files: list[Path], root: Path = ROOT, docs: Path = DOCS) -> list[str]:
-    """``file: docs/x.md#a`` for every citation whose file or anchor does not exist."""
+    """``<file>: <citation>`` for every citation whose docs file or anchor does not exist."""
     cache: dict[Path, set[str] | None] = {}
 
     def has(doc: Path, anchor: str) -> bool:
@@ -219,6 +219,7 @@ def test_paper_notes_anchors():
 def test_bad_citation_is_detected(tmp_path):
     """A citation of a missing anchor, or of a missing docs file, is reported."""
     f = tmp_path / "cites.py"
-    f.write_text("# see docs/paper-notes.md#item-6 and docs/paper-notes.md#item-99, docs/nope.md#x\n")
+    d = "docs/"  # split, so that this file itself cites nothing
+    f.write_text(f"# see {d}paper-notes.md#item-6 and {d}paper-notes.md#item-99, {d}nope.md#x\n")
     bad = unresolved_citations([f], root=tmp_path)
-    assert bad == ["cites.py: docs/paper-notes.md#item-99", "cites.py: docs/nope.md#x"]
+    assert bad == [f"cites.py: {d}paper-notes.md#item-99", f"cites.py: {d}nope.md#x"]
