@@ -2,9 +2,9 @@
 
 Sources cited in the docstrings:
 
-* "Table 1" -- Table 1 of Jiang, Lin & Song (2019), /work/shared/paper/000_*.txt;
+* "Table 1" -- Table 1 of Jiang, Lin & Song (2019);
 * "Eq. (n)" -- the paper's equations (Sec. 2 model, Eqs. 35-36 command solve, Eq. 38 flapping);
-* "NOTES 6" -- /work/shared/paper/NOTES.md item 6 (diagonal A, control matrix B);
+* "NOTES 6" -- docs/paper-notes.md#item-6 (diagonal A, control matrix B);
 * "schema" -- the airframe file-format specification (module docstring of workbench/airframe.py):
   every failure is a ConfigError naming file, key path, expected and found.
 """

@@ -2,8 +2,8 @@
 
 Sources: Jiang, Lin & Song (2019), Sec. 4: Eq. (37), the matrices Delta and B_wind printed
 after it, and the Gauss-Markov wind (tau_c = 3.2 s, rho = 1/2, sigma_q = 20 ft/s, d_c =
-[5, 5]); /work/shared/paper/NOTES.md item 6 ("0165" is 0.165) and "Where the paper is
-silent" (Delta_F = R F_Delta / m, Delta_M = J^-1 M_Delta; the discretisation of q is a
+[5, 5]); docs/paper-notes.md#item-6 ("0165" is 0.165), #open-disturbance-frames and
+#open-wind (Delta_F = R F_Delta / m, Delta_M = J^-1 M_Delta; the discretisation of q is a
 setting, exact continuous white noise by default; a constant-wind setting).
 """
 
@@ -196,6 +196,52 @@ def test_exact_wind_statistics():
     assert abs(np.corrcoef(d[:, 0], d[:, 1])[0, 1]) < 5 * math.sqrt((1 + a**2) / (1 - a**2) / n)
 
 
+@pytest.mark.parametrize("disc", ["exact", "euler"])
+def test_wind_samples_follow_the_documented_recursion(disc):
+    """Sample by sample, against a plain Python loop written from the documented contract
+    (WindModel docstrings; the paper's Sec. 4 wind, tau_c = 3.2 s, rho = 1/2, sigma_q = 20
+    ft/s): z = default_rng(seed).standard_normal((n - 1, 2)), column 0 the x_b wind, column
+    1 the y_b wind; d_r[0] = 0, d_r[k] = a d_r[k-1] + s z[k-1] with a = exp(-h/tau_c),
+    s^2 = rho^2 sigma^2 tau_c / 2 (1 - a^2) ("exact"), or a = 1 - h/tau_c, s = h rho sigma
+    ("euler"); d_wind = mean + d_r. The means differ per axis and the seeds' draws per
+    column, so swapped components (x_b / y_b) fail. Tolerance 1e-12 m/s (room for
+    lfilter's rounding): measured 0 (bit-identical)."""
+    w = WindModel(mean=(1.5, -4.0), discretisation=disc)
+    h, n, seed = 0.02, 400, 31
+    tau, rho, sigma = 3.2, 0.5, 20 * 0.3048
+    z = np.random.default_rng(seed).standard_normal((n - 1, 2))
+    if disc == "exact":
+        a = math.exp(-h / tau)
+        s = math.sqrt(rho**2 * sigma**2 * tau / 2 * (1 - a * a))
+    else:
+        a, s = 1 - h / tau, h * rho * sigma
+    want = np.zeros((n, 2))
+    for k in range(1, n):
+        for c in range(2):
+            want[k, c] = a * want[k - 1, c] + s * z[k - 1, c]
+    want += [1.5, -4.0]
+    got = w.samples(n, h, seed)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    assert np.max(np.abs(got[:, 0] - got[:, 1] - 5.5)) > 0.1  # the two axes differ by more than the mean
+
+
+def test_exact_wind_variance_at_the_campaign_step():
+    """At Ts = 1 ms (the paper's step) the exact discretisation keeps the continuous
+    process's variance: stationary rho^2 sigma^2 tau_c / 2 = 0.25 x 6.096^2 x 3.2 / 2 =
+    14.86 (m/s)^2 (the paper's Sec. 4 numbers), and started at d_r = 0 the variance at t
+    is s2 (1 - exp(-2 t / tau_c)). 2000 independent runs of 0.32 s (0.1 tau_c): 4000
+    Gaussian values of known mean 0 and variance 2.694, within 5 standard errors (s2_t
+    sqrt(2/4000): 5 SE = 11 %); a wrong noise variance (1 - a instead of 1 - a^2: a half)
+    or forward-Euler noise (variance ~ h: 0.003) fails. Measured: 2.59 (-3.8 %)."""
+    w = WindModel()
+    s2 = 0.25 * 6.096**2 * 3.2 / 2
+    assert s2 == pytest.approx(14.8645, abs=1e-4)
+    end = np.array([w.samples(321, 0.001, seed)[-1] for seed in range(2000)]) - 5.0
+    var = float(np.mean(end**2))  # mean known (0)
+    want = s2 * (1 - math.exp(-2 * 0.32 / 3.2))
+    assert abs(var - want) < 5 * want * math.sqrt(2 / end.size)
+
+
 def test_exact_wind_autocorrelation_at_small_step():
     """At h = 0.01 s (200k steps) the lag-1 autocorrelation is exp(-h / tau_c) = 0.99688."""
     w = WindModel()
@@ -285,7 +331,9 @@ def test_euler_needs_small_step():
 
 def test_parametric_lumped_disturbance_equals_fixed():
     """The campaign form of Eq. (37) (Delta, B_wind, airframe numbers as inputs) equals the
-    fixed one, on both airframes."""
+    independent numpy Eq. (37) (:func:`eq37_numpy`) and the fixed one, on both airframes.
+    (Parametric vs fixed alone would be wiring only: both call the same ``_lumped``.)
+    Tolerance rtol 1e-12: measured up to 1.2e-14 relative."""
     from workbench.disturbances import lumped_disturbance_parametric
     from workbench.model import airframe_parameters
 
@@ -298,5 +346,8 @@ def test_parametric_lumped_disturbance_equals_fixed():
             x, w = rng.normal(size=14), rng.normal(size=2)
             a = lump.evaluate(x, w)
             b = [np.asarray(v).ravel() for v in f(x, w, lump.parameters, airframe_parameters(af))]
+            e = eq37_numpy(lump.delta, af.mass * B_WIND_UNIT, af.mass, af.inertia_matrix, x, w)
+            np.testing.assert_allclose(b[0], e[0], rtol=1e-12, atol=1e-14)
+            np.testing.assert_allclose(b[1], e[1], rtol=1e-12, atol=1e-14)
             np.testing.assert_allclose(b[0], a[0], rtol=1e-12, atol=1e-14)
             np.testing.assert_allclose(b[1], a[1], rtol=1e-12, atol=1e-14)

@@ -1,7 +1,7 @@
 """Tests of workbench.references and the whitelist parser workbench.expressions.
 
 Sources: Eq. (39) of Jiang, Lin & Song (2019) (the figure-8 reference, Sec. 4.2);
-/work/shared/paper/NOTES.md ("The reference Eq. (39) is continuous in position at t = 7 s,
+docs/paper-notes.md#fact-reference-jump ("The reference Eq. (39) is continuous in position at t = 7 s,
 but its velocity jumps by 10 * 4 pi / 23 ~ 5.46 m/s"); the reference-vector convention of
 workbench.linearization (ref = [P_d, P_d', P_d'', P_d''', P_d'''', psi_d, psi_d', psi_d'']).
 """

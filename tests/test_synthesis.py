@@ -1,8 +1,8 @@
 """Tests of workbench.synthesis (nominal gains of Jiang, Lin & Song 2019).
 
-Sources cited per test: the paper's Eqs. (29)-(30) and Secs. 4.1.1 / 4.1.4
-(/work/shared/paper/000_4b7fc62692035528.txt), /work/shared/paper/NOTES.md ("Facts that tests
-can rely on", misprint 7), analytic results (stated in each test), and slycot as an
+Sources cited per test: the paper's Eqs. (29)-(30) and Secs. 4.1.1 / 4.1.4;
+docs/paper-notes.md (facts: #fact-pp-gains, #fact-hinf-gain; misprint 7:
+docs/paper-notes.md#item-7; "NOTES.md" below means that page), analytic results (stated in each test), and slycot as an
 independent implementation.
 
 Convention: u = K x, closed loop A + B K.
