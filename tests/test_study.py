@@ -1,15 +1,18 @@
 """Study files (workbench.study): schema, error messages, and running a study.
 
 Sources: Jiang, Lin & Song (2019), Sec. 4 (the study: designs of Sec. 4.1, Eqs. 37-39,
-Table 2); /work/shared/paper/NOTES.md (30 s at 1 ms, the wind seed, the BSDO divergence);
+Table 2); docs/paper-notes.md ("Where the paper is silent": 30 s at 1 ms, the wind seed;
+"Facts that tests can rely on": the BSDO divergence after the t = 7 s jump);
 the issue "Closed-loop simulation of the paper's study" (study schema, ConfigError naming
 file and key, a diverged or failing design never stops the study).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -149,17 +152,55 @@ def test_run_study_reports_diverged_and_failed_designs(tmp_path):
     assert d["designs"][2]["metrics"]["rms_position_error"] == good.metrics.rms_position_error
 
 
-@pytest.mark.slow
-def test_paper_study_runs(tmp_path):
-    """The whole study of Sec. 4 (30 s, compiled): every design yields a result.
+#: Designs of the paper study expected to diverge: name -> (time, s; words of the reason).
+#: BSDO as printed drives its observers from e_P2, e_P4 and e_psi2, so the velocity jump of
+#: Eq. (39) at t = 7 s (5.46 m/s) is an impulse of about 11 m/s^2 (docs/paper-notes.md,
+#: "Facts that tests can rely on"); with wind seed 0 its controller's T_m falls below
+#: 0.05 m g at t = 7.740 s (README). Every other design must survive the 30 s.
+EXPECTED_DIVERGENCES = {"bsdo": (7.740, ("controller status 1", "T_m <= 0.05 m g"))}
+#: One sample either side: the time is a sample t_k = k Ts of a threshold crossing, and
+#: rounding-level perturbations of the wind do not move it (tests/pinned.py measures it).
+DIVERGENCE_TIME_TOL = 1.5e-3
 
-    Not a reproduction of Table 2 (NOTES.md: the literal model gives other numbers); it
-    checks the ranking the paper's argument rests on: the output manifold beats the
-    projection manifold on the same nominal gain (Theorem 2).
+
+@pytest.fixture(scope="session")
+def demo(tmp_path_factory):
+    """The demo study, run once per test process (tests/pinned.py; shared with
+    test_pinned and test_report)."""
+    from tests.pinned import demo_study
+
+    return demo_study(str(tmp_path_factory.getbasetemp() / "pinned_cache"))
+
+
+@pytest.mark.slow
+def test_paper_study_runs(demo):
+    """The whole study of Sec. 4 (30 s, compiled): every design builds and runs, the ones
+    that should survive do not diverge, and BSDO diverges where and why it is expected.
+
+    Not a reproduction of Table 2 (docs/paper-notes.md: the literal model gives other
+    numbers; tests/test_pinned.py pins them); it checks the ranking the paper's argument
+    rests on: the output manifold beats the projection manifold on the same nominal gain
+    (Theorem 2).
     """
-    res = run_study(load_study(STUDY), cache_dir=tmp_path)
-    assert all(e.ok for e in res), [e.error for e in res]
-    rms = {e.name: e.metrics.rms_position_error for e in res}
-    assert rms["pp_output_ism"] < rms["pp_ism"] and rms["pp_output_ism"] < rms["pp"]
+    res = demo
+    assert [e.name for e in res] == list(load_study(STUDY).design_names)
+    assert all(e.ok and e.error is None for e in res), [e.error for e in res]
     for e in res:
         assert e.result.settings["seed"] == 0 and e.result.settings["n_steps"] == 30_000
+        if e.name in EXPECTED_DIVERGENCES:
+            t_div, words = EXPECTED_DIVERGENCES[e.name]
+            assert e.diverged and e.metrics.diverged, e.name
+            assert e.result.divergence_time == pytest.approx(t_div, abs=DIVERGENCE_TIME_TOL), e.name
+            assert all(w in e.result.divergence_reason for w in words), e.result.divergence_reason
+            # measured on the samples before the divergence only; none is in the t >= 10 s window
+            assert e.metrics.samples == round(e.result.divergence_time / 0.001)
+            assert math.isnan(e.metrics.rms_position_error_window)
+            assert math.isfinite(e.metrics.rms_position_error)
+        else:
+            assert not e.diverged, f"{e.name} diverged: {e.result.divergence_reason}"
+            assert e.result.divergence_time is None and e.metrics.samples == 30_001, e.name
+            assert np.all(np.isfinite(e.result.x)), e.name
+            # survived means tracked: the error stays far below the 100 m divergence bound
+            assert e.metrics.max_position_error < 5.0, (e.name, e.metrics.max_position_error)
+    rms = {e.name: e.metrics.rms_position_error for e in res}
+    assert rms["pp_output_ism"] < rms["pp_ism"] and rms["pp_output_ism"] < rms["pp"]
