@@ -2,9 +2,15 @@
 
 Sources: Jiang, Lin & Song (2019), Sec. 4 (plant with Eq. (37) disturbances, Eq. (38)
 flapping, Eq. (39) reference) and Theorem 2 (output ISM rejects the unmatched disturbance
-in the output); /work/shared/paper/NOTES.md for the conventions the paper leaves open; the
-issue "Closed-loop simulation of the paper's study, compiled for speed" for the backend,
-cache and divergence requirements.
+in the output); docs/paper-notes.md for the conventions the paper leaves open; the issue
+"Closed-loop simulation of the paper's study, compiled for speed" for the backend, cache and
+divergence requirements.
+
+Independent of the package's code: the closed loop with the numpy plant of
+tests/reference/numpy_helicopter.py (test_closed_loop_matches_numpy_plant), the reference
+of Eq. (39) written out by hand, hand-made SimResults for the derived quantities and the
+metrics. The backend comparisons (compiled, VM, Python loop, MX vs SX) evaluate the same
+step graph: they check wiring only, and say so.
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ from workbench.designs import load_design
 from workbench.disturbances import WindModel
 from workbench.errors import SimulationError
 from workbench.metrics import compute_metrics
-from workbench.references import figure_eight, hover
+from workbench.references import figure_eight, hover, step
 from workbench.simulate import (
     HEALTH_ATTITUDE,
     HEALTH_OK,
@@ -30,6 +36,8 @@ from workbench.simulate import (
     SimResult,
     simulate,
 )
+
+from tests.reference.numpy_helicopter import NumpyHelicopter, rk4
 
 ROOT = Path(__file__).resolve().parents[1]
 DESIGNS = ROOT / "designs" / "jiang2019"
@@ -74,7 +82,7 @@ def unstable_design_file(tmp_path: Path) -> Path:
 
 # ----------------------------------------------------------------------------- Theorem 2
 def test_output_ism_removes_steady_offset_in_nonlinear_loop(designs):
-    """Theorem 2 in the nonlinear loop (Sec. 3.1, Eq. 27; NOTES.md residual 0.65 vs 1e-16).
+    """Theorem 2 in the nonlinear loop (Sec. 3.1, Eq. 27; docs/paper-notes.md residual 0.65 vs 1e-16).
 
     Hover, constant wind (5, 5) m/s, the printed Delta of Eq. (37), no flapping: the
     disturbance is constant at the equilibrium, so the output manifold G = C (A+BK)^-1
@@ -100,7 +108,8 @@ def test_output_ism_removes_steady_offset_in_nonlinear_loop(designs):
 @pytest.mark.parametrize("duration", [3.0, 2.5])
 def test_compiled_equals_python_loop(paper_loop, build_cache, duration):
     """The compiled mapaccum rollout equals a step-by-step loop over the same Function
-    (2.5 s: the last chunk of 1000 samples is padded and cut)."""
+    (2.5 s: the last chunk of 1000 samples is padded and cut). Both evaluate one step
+    graph: this checks wiring only (chunking, padding, buffers), not the physics."""
     sc = paper_scenario(duration)
     a = paper_loop.run(sc, backend="compiled", cache_dir=build_cache)
     b = paper_loop.run(sc, backend="python")
@@ -113,7 +122,8 @@ def test_compiled_equals_python_loop(paper_loop, build_cache, duration):
 
 
 def test_vm_equals_compiled(paper_loop, build_cache):
-    """CasADi's VM (the uncompiled fallback) evaluates the same Function as the library."""
+    """CasADi's VM (the uncompiled fallback) evaluates the same Function as the library
+    (same graph: checks wiring only, i.e. the code generation and loading)."""
     sc = paper_scenario(2.0)
     a = paper_loop.run(sc, backend="compiled", cache_dir=build_cache)
     b = paper_loop.run(sc, backend="vm")
@@ -121,7 +131,8 @@ def test_vm_equals_compiled(paper_loop, build_cache):
 
 
 def test_mx_step_equals_expanded(paper_loop):
-    """The MX step (SX Functions called in an MX graph) and its SX expansion agree."""
+    """The MX step (SX Functions called in an MX graph) and its SX expansion agree
+    (same graph: checks wiring only, i.e. the expansion)."""
     sc = paper_scenario(0.5)
     a = paper_loop.run(sc, backend="vm", expand=False)
     b = paper_loop.run(sc, backend="vm", expand=True)
@@ -130,7 +141,8 @@ def test_mx_step_equals_expanded(paper_loop):
 
 @pytest.mark.slow
 def test_compiled_equals_python_loop_full_horizon(paper_loop, build_cache):
-    """As above over the paper's 30 s (NOTES.md study default) at Ts = 1 ms."""
+    """As above over the paper's 30 s (docs/paper-notes.md study default) at Ts = 1 ms
+    (same graph: checks wiring only)."""
     sc = paper_scenario(30.0)
     a = paper_loop.run(sc, backend="compiled", cache_dir=build_cache)
     b = paper_loop.run(sc, backend="python")
@@ -149,8 +161,7 @@ def test_result_layout(paper_loop, build_cache):
     assert r.u.shape == (N, 4) and r.wind.shape == (N, 2) and r.status.shape == (N,)
     assert r.aux.shape == (N, len(r.aux_names))
     assert r.controller_state.shape == (N + 1, len(r.controller_state_names))
-    np.testing.assert_allclose(r.ref, figure_eight().evaluate(r.t))
-    np.testing.assert_allclose(r.position_error, r.x[:, :3] - r.ref[:, :3])
+    np.testing.assert_allclose(r.ref, eq39_takeoff(r.t), rtol=1e-13, atol=1e-14)
     # the controller's e_P1 (Eq. 12) at sample k is the plant's position error there
     np.testing.assert_allclose(r.aux[:, 0:3], r.position_error[:-1], atol=1e-12)
     assert r.settings["sample_time"] == 0.001 and r.settings["n_steps"] == N
@@ -160,17 +171,103 @@ def test_result_layout(paper_loop, build_cache):
 
 
 def test_substeps_converge(designs):
-    """RK4 at h = Ts and h = Ts/4 agree closely (the plant step is a setting)."""
+    """RK4 at h = Ts and h = Ts/4 agree to the 4th-order truncation (the plant step is a
+    setting). Measured over 1 s of the paper's loop: 6.2e-11 m in position and 9.2e-9 in
+    the state (rad/s, in p); an RK4 with a wrong stage (k3 from k1 instead of k2, so only
+    2nd order) gives 1.5e-7 m and 1.8e-3 rad/s. The bounds sit ~15x above the measured
+    values and ~100x below the wrong stage."""
     d = designs["pp_output_ism"]
     a = simulate(d, paper_scenario(1.0, substeps=1), backend="vm")
     b = simulate(d, paper_scenario(1.0, substeps=4), backend="vm")
     assert b.settings["plant_step"] == pytest.approx(0.00025)
-    assert np.max(np.abs(a.position_error - b.position_error)) < 1e-5
+    assert np.max(np.abs(a.position_error - b.position_error)) < 1e-9
+    assert np.max(np.abs(a.x - b.x)) < 1.5e-7
+
+
+def eq39_takeoff(t):
+    """ref (18) of Eq. (39) for t <= 7 s, written out by hand: P_d = [0, 0, -7 (1 -
+    e^{-0.3 t})], its k-th derivative 7 (-0.3)^k e^{-0.3 t} (k = 1..4), psi_d = 0."""
+    t = np.asarray(t, dtype=float)
+    assert np.all(t <= 7.0)
+    out = np.zeros((t.size, 18))
+    E = np.exp(-0.3 * t)
+    out[:, 2] = -7.0 * (1.0 - E)
+    for k in range(1, 5):
+        out[:, 3 * k + 2] = 7.0 * (-0.3) ** k * E  # d^k/dt^k of -7 + 7 e^{-0.3 t}
+    return out
+
+
+def test_derived_quantities_of_a_hand_made_result():
+    """position_error (e_P1 = P - P_d, Eq. 12), its norm and yaw_error (e_psi1 wrapped to
+    [-pi, pi)) on a SimResult with hand-picked numbers (expected values worked by hand)."""
+    x = np.zeros((3, 12))
+    x[:, 0:3] = [[1.0, 2.0, -3.0], [0.5, 0.0, 0.0], [4.0, -1.0, 2.0]]
+    x[:, 8] = [3.0, 0.1, -3.1]
+    ref = np.zeros((3, 18))
+    ref[:, 0:3] = [[0.0, 0.0, 0.0], [0.5, 3.0, 4.0], [1.0, 3.0, 2.0]]
+    ref[:, 15] = [-3.0, 0.3, 3.1]
+    r = SimResult(
+        design="hand", t=np.array([0.0, 0.5, 1.0]), x=x, u=np.zeros((2, 4)), ref=ref,
+        aux=np.zeros((2, 0)), aux_names=(), wind=np.zeros((2, 2)), status=np.zeros(2, int),
+        health=np.zeros(2, int), diverged=False, divergence_time=None, divergence_index=None,
+        divergence_reason=None, settings={"sample_time": 0.5}, state_names=tuple("x" * 12),
+    )
+    np.testing.assert_array_equal(r.position_error, [[1.0, 2.0, -3.0], [0.0, -3.0, -4.0], [3.0, -4.0, 0.0]])
+    np.testing.assert_allclose(r.position_error_norm, [math.sqrt(14.0), 5.0, 5.0], rtol=1e-15)
+    # 3 - (-3) = 6 -> 6 - 2 pi; 0.1 - 0.3 = -0.2; -3.1 - 3.1 = -6.2 -> 2 pi - 6.2
+    np.testing.assert_allclose(r.yaw_error, [6.0 - 2 * math.pi, -0.2, 2 * math.pi - 6.2], rtol=0, atol=1e-15)
+
+
+def test_closed_loop_matches_numpy_plant(paper_loop, build_cache):
+    """The compiled closed loop against a loop whose plant side is independent.
+
+    PP + output ISM (Sec. 4.1.3) in the paper's plant (flapping Eq. 38, printed Delta of
+    Eq. 37), a position step at 0.3 s and a constant asymmetric wind (5, -3) m/s, 1.5 s.
+    The independent loop: the numpy plant of tests/reference/numpy_helicopter.py (Eqs.
+    1-9, 37, 38 written from the paper, Delta transcribed again) integrated by its own
+    RK4 at h = Ts, the command held over each period from one call per sample of the
+    controller's CasADi step Function (the same controller, so this checks the plant, the
+    disturbance, the integrator and the sampling of the rollout, not the law).
+
+    Measured: the trajectories agree to 5.6e-16 on states of order 1 (positions up to
+    0.72 m). Tolerance 1e-11: room for another compiler's rounding through 1500 samples,
+    while a gyroscopic term of Eq. (11) with the wrong sign moves the trajectory by 3.9e-3
+    (2e-5 m in position) and the sign of Z_w by 0.19.
+    """
+    sc = Scenario(reference=step(0.3, (0.0, 0.0, 0.0), (0.5, -0.3, -0.4)), duration=1.5,
+                  wind=WindModel.constant((5.0, -3.0)), seed=0)
+    r = paper_loop.run(sc, backend="compiled", cache_dir=build_cache)
+    assert not r.diverged, r.divergence_reason
+    # the reference by hand: all derivatives of a step are zero (references.step)
+    ref = np.zeros((r.t.size, 18))
+    ref[r.t >= 0.3, 0:3] = [0.5, -0.3, -0.4]
+    np.testing.assert_array_equal(r.ref, ref)
+    np.testing.assert_array_equal(r.wind, np.tile([5.0, -3.0], (r.n_steps, 1)))
+
+    controller = paper_loop.controller
+    plant = NumpyHelicopter.from_airframe(paper_loop.airframe, flapping=True)
+    Ts = controller.sample_time
+    x = np.zeros(14)  # hover at rest: for Table 1, B u = 0 and T_m = m g need u_c = 0
+    np.testing.assert_array_equal(paper_loop.initial_state()[0], x)
+    c = controller.initial_state()
+    X, U = [x], []
+    wind = np.array([5.0, -3.0])
+    for k in range(r.n_steps):
+        u, c, _, status = controller.step(c, x[:12], ref[k])
+        assert int(status) == 0
+        u, c = np.asarray(u).ravel(), np.asarray(c).ravel()
+        x = rk4(lambda xx: plant.rhs_eq37(xx, u, wind), x, Ts)
+        X.append(x)
+        U.append(u)
+    X = np.array(X)
+    assert np.max(np.abs(X[:, 0:3])) > 0.3  # the loop really moved
+    np.testing.assert_allclose(r.x, X, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(r.u, np.array(U), rtol=0, atol=1e-11)
 
 
 # ----------------------------------------------------------------------------- seeds
 def test_same_seed_same_result_bit_for_bit(paper_loop, build_cache):
-    """Results carry the seed and are reproducible (NOTES.md: state the seed)."""
+    """Results carry the seed and are reproducible (docs/paper-notes.md: state the seed)."""
     a = paper_loop.run(paper_scenario(1.0, seed=3), cache_dir=build_cache)
     b = paper_loop.run(paper_scenario(1.0, seed=3), cache_dir=build_cache)
     c = paper_loop.run(paper_scenario(1.0, seed=4), cache_dir=build_cache)
