@@ -6,6 +6,11 @@ with ``-std=c99 -pedantic -Wall -Wextra -Werror``, load the library back, compar
 output with the interpreted Function to ~1e-12, and run it under valgrind. The reference
 of every equality test is ``Controller.step``, the one Function the workbench simulates
 (DESIGN.md: "there is no second, hand-written copy of the control law").
+
+C versus the Function it was generated from checks the translation (wiring) only: a wrong
+law would be wrong on both sides. :func:`test_c_pp_step_equals_the_hand_computed_law`
+compares the C library with a one-step value computed by hand from the paper's printed
+gains and Table 1, independently of the Function.
 Each design is compiled once per test session (per xdist worker).
 """
 
@@ -276,10 +281,36 @@ def test_bounded_stack_and_no_recursion(built, tmp_path):
 
 
 # ----------------------------------------------------------------------------- equality
+def test_c_pp_step_equals_the_hand_computed_law(built):
+    """Independent of the CasADi Function: one step of the compiled PP controller (Sec.
+    4.1.1) from hover trim (T_m = m g, T_m' = 0) with position error e = (0.3, -0.2, 0.1) m
+    and heading error 0.05 rad (psi = 0, psi_d = -0.05), by hand. The printed gains K_Pe =
+    -[1800, 2430, 679, 50] I and K_psi_e = -[450, 45] give the snap P^(4) and psi'' as
+    v = K e (at hover only e_P1 and e_psi1 are non-zero). At hover (NED, P'' = g e3 -
+    R e3 T_m / m): P^(4) = -(T_m / m) [q', -p', 0] - [0, 0, T_m''] / m, psi'' = r', and
+    omega' = B u_c (Table 1: M_lon = 894.5, L_lat = 1689.5, N_ped = 135.8; m = 8.2, g = 9.8):
+        lon = 1800 * 0.3 / (g * 894.5),  lat = 1800 * 0.2 / (g * 1689.5),
+        ped = -450 * 0.05 / 135.8,       col = 0 (T_m = m g now),
+        T_m'' = 1800 * 0.1 * m;  next T_m = m g + Ts^2/2 T_m'', next T_m' = Ts T_m''.
+    Tolerance 1e-12 relative: measured below 1e-15 (rounding only)."""
+    b = built("pp")
+    g, m, Ts = 9.8, 8.2, 0.001
+    meas, ref = np.zeros(12), np.zeros(18)
+    meas[0:3] = [0.3, -0.2, 0.1]
+    ref[15] = -0.05
+    c = b.c.step(b.c.initial_state(), meas, ref)
+    assert c.status == STATUS_OK
+    Tdd = 1800 * 0.1 * m
+    want_u = [0.0, 1800 * 0.3 / (g * 894.5), 1800 * 0.2 / (g * 1689.5), -450 * 0.05 / 135.8]
+    np.testing.assert_allclose(c.u_c, want_u, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(c.state_next, [m * g + 0.5 * Ts**2 * Tdd, Ts * Tdd, 1.0], rtol=1e-12, atol=0)
+
+
 @pytest.mark.parametrize("stem", PAPER_DESIGNS)
 def test_c_equals_casadi_random_admissible(built, stem):
     """Source: Controller.step (the Function the workbench simulates) at 300 random
-    admissible points; tolerance 1e-12 relative + absolute, as casadi check_codegen."""
+    admissible points; tolerance 1e-12 relative + absolute, as casadi check_codegen.
+    Wiring/translation only: both sides are the same law."""
     b = built(stem)
     rng = np.random.default_rng(20190326)
     for i, (x, m, r) in enumerate(_admissible(rng, 300, b.design)):
@@ -290,16 +321,19 @@ def test_c_equals_casadi_random_admissible(built, stem):
 def test_c_equals_casadi_closed_loop(built, stem):
     """Source: Controller.step fed back on its own state_next over 300 samples of the
     Eq. (39) take-off from an offset hover, the rigid-body plant (Eqs. 1-11) in the loop;
-    the C chain feeds back its own state."""
+    the C chain feeds back its own state. Wiring/translation only (same law both sides)."""
     xp = _closed_loop(built(stem))
     assert np.all(np.isfinite(xp))
 
 
 def test_c_init_is_initial_state(built):
-    """Source: Controller.initial_state (hover: T_m = m g, NOTES.md)."""
+    """Source: Controller.initial_state, and independently hover: T_m = m g = 8.2 x 9.8 N,
+    T_m' = 0, not started, law states zero (docs/paper-notes.md#open-initial-state)."""
     for stem in ("pp", "bsdo"):
         b = built(stem)
         np.testing.assert_array_equal(b.c.initial_state(), b.design.controller.initial_state())
+        x0 = b.c.initial_state()
+        assert x0[0] == pytest.approx(8.2 * 9.8, rel=1e-15) and np.all(x0[1:] == 0.0)
 
 
 def test_guards_match_function_status_and_leave_state(built):
@@ -495,7 +529,8 @@ def test_two_designs_one_binary_and_reentrant_instances(built, tmp_path):
 def test_coupled_airframe_regenerates_and_is_equal(built, stem):
     """Source: the issue (changing the airframe and re-running is all it takes):
     tests/data/coupled.yaml (J_xz != 0, coupled B, actuator limits) rebuilds the design;
-    the new C equals the new Function and differs from the paper airframe's."""
+    the new C equals the new Function (wiring/translation) and differs from the paper
+    airframe's."""
     b = built(stem, "coupled")
     paper = built(stem)
     assert b.result.description["airframe"]["content_hash"] == b.design.airframe.content_hash()
@@ -819,7 +854,8 @@ def test_software_in_the_loop_paper_scenario(built, stem):
     """Source: Sec. 4 of Jiang, Lin & Song (2019), the paper scenario of the simulator
     (Eq. 39 reference, Eq. 37 uncertainty, the wind of Sec. 4, flapping Eq. 38, 30 s):
     the simulator's closed loop driven by the compiled C controller equals the one driven by
-    Controller.step, per sample to 1e-9 and in Table 2's RMS index to 1e-9."""
+    Controller.step, per sample to 1e-9 and in Table 2's RMS index to 1e-9. Wiring/
+    translation only: both controllers are the same law."""
     from workbench.metrics import compute_metrics
     from workbench.simulate import ClosedLoop, Scenario
 
