@@ -10,6 +10,8 @@ ones (synthesis needs cvxpy, simulation compiles C) are imported on first use.
 >>> result = wb.simulate(design, wb.Scenario(duration=30.0))            # doctest: +SKIP
 """
 
+import sys
+import types
 from importlib import import_module
 
 from .airframe import Airframe, airframe_from_dict, load_airframe
@@ -57,6 +59,21 @@ def __getattr__(name):
     if name in _LAZY:
         return getattr(import_module(f".{_LAZY[name]}", __name__), name)
     raise AttributeError(f"module 'workbench' has no attribute {name!r}")
+
+
+class _Package(types.ModuleType):
+    """Importing a submodule sets it as an attribute of the package, so ``workbench.verify``,
+    ``workbench.simulate`` and ``workbench.error_systems`` (functions named like their
+    modules) would become the modules once those are imported; return the functions."""
+
+    def __getattribute__(self, name):
+        value = super().__getattribute__(name)
+        if isinstance(value, types.ModuleType) and _LAZY.get(name) == name:
+            return getattr(value, name)
+        return value
+
+
+sys.modules[__name__].__class__ = _Package
 
 
 __all__ = [
