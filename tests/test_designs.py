@@ -70,19 +70,21 @@ def test_pole_placement_design_reproduces_printed_gains(designs):
     """Sec. 4.1.1: K_Pe = -[1800 I, 2430 I, 679 I, 50 I], K_psi_e = -[450, 45]."""
     d = designs["pp"]
     K_P = -np.kron([1800, 2430, 679, 50], np.eye(3))
-    np.testing.assert_allclose(d.position.K, K_P, rtol=1e-6, atol=1e-6)
-    np.testing.assert_allclose(d.yaw.K, [[-450, -45]], rtol=1e-6)
+    # rtol 1e-12: measured |dK| 1.4e-12 on 1800 (position) and 2.3e-13 on 450 (yaw)
+    np.testing.assert_allclose(d.position.K, K_P, rtol=1e-12, atol=0)
+    np.testing.assert_allclose(d.yaw.K, [[-450, -45]], rtol=1e-12, atol=0)
 
 
 def test_hinf_design_reproduces_printed_gain(designs):
     """Sec. 4.1.4 with NOTES.md misprint 7 (applied negated): [865, 1576.4, 654.5, 50.1]
-    to 0.5 %, through the LMI of the design file (gamma = 91.124)."""
+    to 0.1 % (half a unit of the last printed digit is at most 1e-3 relative, for 50.1;
+    measured 2.6e-4), through the LMI of the design file (gamma = 91.124)."""
     d = designs["hinf_ism"]
     printed = np.array([865, 1576.4, 654.5, 50.1])
     K = d.position.K
     for axis in range(3):
         got = -K[axis, axis::3]
-        np.testing.assert_allclose(got, printed, rtol=5e-3)
+        np.testing.assert_allclose(got, printed, rtol=1e-3)
     assert d.position.gain.method == "hinf_lmi"
     assert d.position.gain.achieved_hinf_norm <= 91.124 * 1.01
 
@@ -91,7 +93,8 @@ def test_min_gamma_design_reaches_optimal_gamma(tmp_path):
     """NOTES.md: the optimal gamma of the Sec. 4.1.4 problem is about 85.6."""
     pos = "  nominal: {method: hinf, Q: [100, 100, 50, 30], R: 1, gamma: min}"
     d = load_design(_write(tmp_path, BASE.format(position=pos, yaw=PP_YAW)))
-    assert d.position.gain.info["gamma_min"] == pytest.approx(85.6, rel=0.01)
+    # "about 85.6": within the rounding of the printed digit (measured 85.598)
+    assert d.position.gain.info["gamma_min"] == pytest.approx(85.6, abs=0.05)
 
 
 def test_lqr_design_is_riccati_solution(designs):
@@ -212,7 +215,8 @@ def test_verify_pp_passes_and_sampled_loop_matches_zoh(designs):
     v = verify(designs["pp"])
     assert v.passed
     sampled = [c for c in v.checks if c.name == "sampled_stability" and c.channel == "position"][0]
-    assert sampled.value == pytest.approx(np.exp(-1e-3), abs=1e-5)
+    # second-order term of the sampled loop: measured 4.1e-10; forward Euler would be 5e-7 off
+    assert sampled.value == pytest.approx(np.exp(-1e-3), abs=1e-8)
 
 
 def test_verify_bsdo_closed_loop_poles(designs):
@@ -274,8 +278,8 @@ def test_constant_disturbance_output_vs_projection(designs):
     dist = np.array([0.5, -0.3, 0.2, 1.0, -2.0, 0.5])
     y_out = _linear_rollout(designs["pp_output_ism"], dist)
     y_proj = _linear_rollout(designs["pp_ism"], dist)
-    assert np.max(np.abs(y_out)) < 1e-6
-    np.testing.assert_allclose(y_proj, 679 / 1800 * dist[:3], rtol=1e-3)
+    assert np.max(np.abs(y_out)) < 1e-8  # measured 6.4e-10
+    np.testing.assert_allclose(y_proj, 679 / 1800 * dist[:3], rtol=1e-7)  # measured 2.9e-9
 
 
 @pytest.mark.parametrize("name", PAPER_DESIGNS)
@@ -390,7 +394,8 @@ def test_per_axis_poles_may_repeat(tmp_path):
     pos = "  nominal: {method: pole_placement, poles: [-2, -2, -15, -30]}"
     d = load_design(_write(tmp_path, BASE.format(position=pos, yaw=PP_YAW)))
     ev = np.sort(np.linalg.eigvals(d.systems.position.A + d.systems.position.B @ d.position.K).real)
-    np.testing.assert_allclose(ev, np.repeat([-30, -15, -2, -2], 3), rtol=1e-5)
+    # a double eigenvalue may move by ~sqrt(eps) = 1.5e-8 relative; measured 1.7e-15
+    np.testing.assert_allclose(ev, np.repeat([-30, -15, -2, -2], 3), rtol=1e-7)
 
 
 def test_ragged_matrix_and_design_errors_name_file_and_key(tmp_path):
