@@ -92,8 +92,9 @@ def test_pole_placement_reproduces_paper_position_gain_eq29():
     r = place_poles(A12, B12, np.repeat([-1.0, -4.0, -15.0, -30.0], 3))
     assert isinstance(r, GainResult) and r.method == "pole_placement"
     K_paper = np.kron(K_PP_AXIS[None, :], I3)
-    np.testing.assert_allclose(r.K, K_paper, rtol=0, atol=1e-6 * np.max(np.abs(K_paper)))
-    np.testing.assert_allclose(np.sort(r.closed_loop_eigenvalues.real), np.repeat([-30, -15, -4, -1.0], 3), atol=1e-6)
+    # measured: |dK| 5.5e-12 (of 1800), eigenvalues 5.3e-14
+    np.testing.assert_allclose(r.K, K_paper, rtol=0, atol=1e-11 * np.max(np.abs(K_paper)))
+    np.testing.assert_allclose(np.sort(r.closed_loop_eigenvalues.real), np.repeat([-30, -15, -4, -1.0], 3), atol=1e-11)
     assert r.is_stable and r.info["pole_error"] < 1e-8
 
 
@@ -101,7 +102,7 @@ def test_pole_placement_reproduces_paper_yaw_gain_eq30():
     """Sec. 4.1.1: poles (-15, -30) on the yaw system (30) give K_psi = -[450, 45].
     Analytic: (s+15)(s+30) = s^2 + 45 s + 450."""
     r = place_poles(A_PSI, B_PSI, [-15.0, -30.0])
-    np.testing.assert_allclose(r.K, [[-450.0, -45.0]], rtol=1e-6)
+    np.testing.assert_allclose(r.K, [[-450.0, -45.0]], rtol=1e-12)  # measured 2.3e-13 on 450
     np.testing.assert_allclose(r.closed_loop_eigenvalues, [-30.0, -15.0], atol=1e-9)
 
 
@@ -241,7 +242,7 @@ def test_hinf_min_gamma_reaches_optimum():
 
     r = hinf_state_feedback(A4, B4, BW4, CZ4, DZ4)
     assert r.info["gamma_min"] == pytest.approx(hi, rel=1e-4)
-    assert r.info["gamma_min"] == pytest.approx(85.6, rel=1e-2)
+    assert r.info["gamma_min"] == pytest.approx(85.6, abs=0.05)  # "about 85.6", printed digit
     assert r.gamma == pytest.approx(r.info["backoff"] * r.info["gamma_min"])
     assert r.achieved_hinf_norm == pytest.approx(r.info["gamma_min"], rel=1e-2)
     assert r.achieved_hinf_norm == pytest.approx(r.gamma, rel=1e-2)
