@@ -15,7 +15,6 @@ import csv
 import io
 import math
 from html.parser import HTMLParser
-from pathlib import Path
 
 import matplotlib.image as mpimg
 import numpy as np
@@ -384,7 +383,6 @@ def test_figures_show_the_results(demo):
 def test_coloured_pixel_check_fails_on_an_empty_plot():
     """The data check of the embedded figures: a figure drawn without any run (axes,
     labels, grid only) has no coloured pixel; the same figure with one small run has."""
-    import matplotlib.image as mpimg
     from types import SimpleNamespace
 
     from workbench.report.figures import fig_position_error, figure_png
