@@ -364,6 +364,8 @@ def test_figures_show_the_results(demo):
         (F.fig_rates, lambda r: np.degrees(r.rates), None),
         (F.fig_inputs, lambda r: r.u, None),
     ]
+    checked = {F.fig_wind, F.fig_trajectory_3d, F.fig_position_error} | {fn for fn, _, _ in timeplots}
+    assert checked == {fn for _, _, fn in F.FIGURES}  # a new figure of the report needs its check here
     for fn, data, ref in timeplots:
         fig = fn(runs)
         width = data(first).shape[1]
