@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-fast install clean
+.PHONY: demo test test-fast install clean mutation
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -28,3 +28,20 @@ test-fast: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .hypothesis
+
+# Mutation score of the core modules (a measurement, not a CI step; docs/mutation.md).
+# The modules are `only_mutate` of [tool.mutmut] in pyproject.toml (named by file stem);
+# a subset: make mutation MODULES="metrics disturbances"
+# mutmut works in mutants/ (git-ignored), one child process at a time, on the fast tests;
+# the build cache of compiled rollouts goes there too, never into ./.workbench_cache.
+MODULES ?=
+MUTATION_STAMP := $(VENV)/.installed-mutation
+
+$(MUTATION_STAMP): $(BIN)/python pyproject.toml
+	$(BIN)/python -m pip install --quiet -e ".[test,mutation]"
+	touch $(MUTATION_STAMP)
+
+mutation: $(MUTATION_STAMP)
+	set -f; WORKBENCH_CACHE="$(CURDIR)/mutants/.workbench_cache" \
+		$(BIN)/mutmut run --max-children 1 $$($(BIN)/python tools/mutation_score.py patterns $(MODULES))
+	$(BIN)/python tools/mutation_score.py report $(MODULES)

@@ -1,0 +1,205 @@
+"""workbench.metrics.compute_metrics on hand-made runs, against plain-Python sums.
+
+Source of every expected value: the definitions in the metrics module docstring and in
+``Metrics`` (Table 2's index is the RMS over the samples of ||P - P_d||, Jiang, Lin & Song
+2019, Table 2; docs/paper-notes.md#item-9 for how the three axes are combined), evaluated
+here with explicit Python loops over short hand-chosen runs, not with numpy's vectorised
+forms the module uses. The runs are synthetic ``SimResult`` objects (no simulation), so
+each case is an analytic one: numbers are exact or rounded only by a few floating-point
+operations, and the tolerance is ``rel=1e-12`` (a few ulps of those sums) unless stated.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from workbench.metrics import Metrics, compute_metrics
+from workbench.simulate import SimResult
+
+EXACT = dict(rel=1e-12, abs=1e-15)
+
+
+def run(t, pos, u, *, ref=None, psi=None, psi_ref=None, divergence_index=None, lower=None, upper=None,
+        reason=None, design="hand"):
+    """A SimResult with the given sample times, positions P, commands, references and yaw."""
+    t = np.asarray(t, float)
+    n1 = t.size
+    x = np.zeros((n1, 12))
+    x[:, 0:3] = pos
+    if psi is not None:
+        x[:, 8] = psi
+    r = np.zeros((n1, 18))
+    if ref is not None:
+        r[:, 0:3] = ref
+    if psi_ref is not None:
+        r[:, 15] = psi_ref
+    u = np.asarray(u, float).reshape(n1 - 1, 4)
+    n = u.shape[0]
+    diverged = divergence_index is not None
+    return SimResult(
+        design=design, t=t, x=x, u=u, ref=r, aux=np.zeros((n, 0)), aux_names=(), wind=np.zeros((n, 2)),
+        status=np.zeros(n, int), health=np.zeros(n, int), diverged=diverged,
+        divergence_time=float(t[divergence_index]) if diverged else None, divergence_index=divergence_index,
+        divergence_reason=reason, settings={"sample_time": float(t[1] - t[0])}, state_names=tuple("x" * 12),
+        actuator_lower=lower, actuator_upper=upper,
+    )
+
+
+def rms(values):
+    values = list(values)
+    return math.sqrt(sum(v * v for v in values) / len(values))
+
+
+def norm(v):
+    return math.sqrt(sum(c * c for c in v))
+
+
+# a 5-sample run (t = 0, 0.5, ..., 2), errors and commands chosen by hand
+T5 = [0.0, 0.5, 1.0, 1.5, 2.0]
+P5 = [[1.0, 2.0, 2.0], [0.0, 3.0, 1.0], [0.0, 0.0, 0.0], [-2.0, 0.0, 0.0], [1.0, 1.0, 1.0]]
+REF5 = [[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 2.0]]
+U5 = [[1.0, 0.0, -1.0, 0.5], [3.0, 0.0, 1.0, 0.5], [2.0, 1.0, 1.0, -0.5], [2.0, -1.0, 0.0, 0.5]]
+
+
+def test_position_and_control_indices_of_a_full_run():
+    """Every index of a run without divergence, against the definitions summed by hand."""
+    r = run(T5, P5, U5, ref=REF5)
+    m = compute_metrics(r, window_start=1.0)
+    e = [[p - q for p, q in zip(P5[k], REF5[k])] for k in range(5)]
+    en = [norm(v) for v in e]  # 3, 3, 0, 2, sqrt(3)
+    assert en[:4] == [3.0, 3.0, 0.0, 2.0]
+    assert m.design == "hand"
+    assert m.rms_position_error == pytest.approx(rms(en), **EXACT)
+    assert m.rms_position_error_axes == pytest.approx(tuple(rms(v[i] for v in e) for i in range(3)), **EXACT)
+    assert m.rms_position_error_window == pytest.approx(rms(en[2:]), **EXACT)  # t >= 1.0: k = 2, 3, 4
+    assert m.window_start == 1.0
+    assert m.max_position_error == 3.0
+    assert m.final_position_error == pytest.approx(math.sqrt(3.0), **EXACT)
+    assert m.rms_control == pytest.approx(tuple(rms(row[i] for row in U5) for i in range(4)), **EXACT)
+    assert m.rms_control_total == pytest.approx(rms(norm(row) for row in U5), **EXACT)
+    chat = tuple(sum(abs(U5[k][i] - U5[k - 1][i]) for k in range(1, 4)) / 3 for i in range(4))
+    assert chat == pytest.approx((1.0, 1.0, 1.0, 2.0 / 3.0))
+    assert m.chattering == pytest.approx(chat, **EXACT)
+    assert m.chattering_total == pytest.approx(sum(chat), **EXACT)
+    assert m.saturation_fraction == (0.0, 0.0, 0.0, 0.0)  # no limits
+    assert m.samples == 5 and isinstance(m.samples, int)
+    assert m.duration == 2.0
+    assert m.diverged is False and m.divergence_time is None and m.divergence_reason is None
+
+
+def test_window_boundary_and_default():
+    """The window includes its start sample; its default is 10 s for runs longer than 10 s
+    and 0 for runs of 10 s or less (a run of exactly 10 s is one of those)."""
+    r = run(T5, P5, U5, ref=REF5)
+    en = [3.0, 3.0, 0.0, 2.0, math.sqrt(3.0)]
+    # start between samples (1.2 s: k = 3, 4) and at a sample (1.5 s: k = 3, 4 too)
+    assert compute_metrics(r, window_start=1.2).rms_position_error_window == pytest.approx(rms(en[3:]), **EXACT)
+    assert compute_metrics(r, window_start=1.5).rms_position_error_window == pytest.approx(rms(en[3:]), **EXACT)
+    assert compute_metrics(r, window_start=1.5 + 1e-9).rms_position_error_window == pytest.approx(en[4], **EXACT)
+    assert compute_metrics(r).window_start == 0.0
+    # 10 s exactly: default 0; 10.5 s: default 10 (window = the samples t >= 10)
+    t10 = np.arange(21) * 0.5
+    pos = np.zeros((21, 3))
+    pos[:, 0] = np.arange(21)  # error k at sample k
+    u = np.zeros((20, 4))
+    m10 = compute_metrics(run(t10, pos, u))
+    assert m10.window_start == 0.0 and m10.rms_position_error_window == m10.rms_position_error
+    t105 = np.arange(22) * 0.5
+    pos = np.zeros((22, 3))
+    pos[:, 0] = np.arange(22)
+    m105 = compute_metrics(run(t105, pos, np.zeros((21, 4))))
+    assert m105.window_start == 10.0
+    assert m105.rms_position_error_window == pytest.approx(rms([20.0, 21.0]), **EXACT)
+
+
+def test_yaw_error_is_wrapped():
+    """psi - psi_d is wrapped to [-pi, pi) (SimResult.yaw_error): 3 rad against -3 rad is an
+    error of 6 - 2 pi = -0.283 rad."""
+    psi = [0.0, 3.0, 0.1, -0.2, 0.0]
+    psi_ref = [0.0, -3.0, 0.0, 0.0, 0.0]
+    m = compute_metrics(run(T5, P5, U5, psi=psi, psi_ref=psi_ref))
+    ey = [0.0, 6.0 - 2.0 * math.pi, 0.1, -0.2, 0.0]
+    assert m.rms_yaw_error == pytest.approx(rms(ey), rel=1e-12)
+    assert m.max_yaw_error == pytest.approx(2.0 * math.pi - 6.0, rel=1e-12)  # |6 - 2 pi| = 0.283 > 0.2
+
+
+def test_diverged_run_uses_the_samples_before_the_divergence():
+    """Divergence at sample 3: the indices are those of samples 0..2 and commands 0..2."""
+    r = run(T5, P5, U5, ref=REF5, divergence_index=3, reason="attitude")
+    m = compute_metrics(r, window_start=0.5)
+    en = [3.0, 3.0, 0.0]
+    assert m.samples == 3
+    assert m.rms_position_error == pytest.approx(rms(en), **EXACT)
+    assert m.rms_position_error_window == pytest.approx(rms(en[1:]), **EXACT)
+    assert m.max_position_error == 3.0 and m.final_position_error == 0.0
+    assert m.duration == 1.0
+    assert m.rms_control == pytest.approx(tuple(rms(row[i] for row in U5[:3]) for i in range(4)), **EXACT)
+    assert m.chattering == pytest.approx(tuple(sum(abs(U5[k][i] - U5[k - 1][i]) for k in (1, 2)) / 2
+                                               for i in range(4)), **EXACT)
+    assert m.diverged is True and m.divergence_time == 1.5 and m.divergence_reason == "attitude"
+
+
+def test_divergence_after_the_last_command_keeps_every_command():
+    """Divergence at the last state sample (k = N): all N commands were issued before it."""
+    m = compute_metrics(run(T5, P5, U5, ref=REF5, divergence_index=4))
+    assert m.samples == 4
+    assert m.rms_control == pytest.approx(tuple(rms(row[i] for row in U5) for i in range(4)), **EXACT)
+
+
+def test_no_valid_sample_gives_nan_not_an_error():
+    """A run that diverged at its first sample: NaN indices, zero duration, no saturation."""
+    lim = np.full(4, 10.0)
+    m = compute_metrics(run(T5, P5, U5, divergence_index=0, lower=-lim, upper=lim), window_start=0.0)
+    for v in (m.rms_position_error, m.rms_position_error_window, m.max_position_error, m.final_position_error,
+              m.rms_yaw_error, m.max_yaw_error, m.rms_control_total, m.chattering_total,
+              *m.rms_position_error_axes, *m.rms_control, *m.chattering):
+        assert math.isnan(v)
+    assert len(m.rms_control) == 4 and len(m.rms_position_error_axes) == 3
+    assert m.samples == 0 and m.duration == 0.0
+    assert m.saturation_fraction == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_one_valid_sample_has_no_chattering():
+    """One sample: indices of that sample; chattering (a difference of commands) is NaN."""
+    m = compute_metrics(run(T5, P5, U5, ref=REF5, divergence_index=1))
+    assert m.rms_position_error == 3.0 and m.max_position_error == 3.0 and m.duration == 0.0
+    assert m.rms_control == pytest.approx((1.0, 0.0, 1.0, 0.5), **EXACT)
+    assert all(math.isnan(c) for c in m.chattering) and math.isnan(m.chattering_total)
+
+
+def test_window_without_valid_sample_is_nan():
+    """Diverged before the window starts: the window RMS is NaN, the whole-run RMS is not."""
+    m = compute_metrics(run(T5, P5, U5, ref=REF5, divergence_index=2), window_start=1.5)
+    assert math.isnan(m.rms_position_error_window) and m.rms_position_error == 3.0
+
+
+def test_saturation_fraction_counts_commands_at_a_limit_within_tolerance():
+    """A command counts as saturated at a limit or within 1e-12 relative of it (relative to
+    max(1, |limits|)): here limits +-1000, so within 1e-9; 1e-8 inside the range is not."""
+    lo, hi = np.full(4, -1000.0), np.full(4, 1000.0)
+    u = [[1000.0, -1000.0, 0.0, 1000.0 - 1e-8],
+         [1000.0 - 2e-10, -1000.0 + 2e-10, 0.0, 999.0],
+         [0.0, 1000.0, 0.0, -1000.0 + 1e-8],
+         [1500.0, -2000.0, 0.0, 0.0]]  # beyond the limit counts too
+    m = compute_metrics(run(T5, P5, u, lower=lo, upper=hi))
+    assert m.saturation_fraction == (0.75, 1.0, 0.0, 0.0)
+    # limits of magnitude below 1: the tolerance is absolute, 1e-12
+    small = compute_metrics(run(T5, P5, [[0.1 - 5e-13, 0.1 - 5e-12, 0, 0]] * 4,
+                                lower=np.full(4, -0.1), upper=np.full(4, 0.1)))
+    assert small.saturation_fraction == (1.0, 0.0, 0.0, 0.0)
+    # only one side given: no saturation is counted
+    one = compute_metrics(run(T5, P5, u, lower=lo, upper=None))
+    assert one.saturation_fraction == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_to_dict_is_plain_data():
+    """to_dict: every field, tuples as lists, values unchanged."""
+    m = compute_metrics(run(T5, P5, U5, ref=REF5))
+    d = m.to_dict()
+    assert list(d) == [f for f in Metrics.__dataclass_fields__]
+    assert d["rms_position_error_axes"] == list(m.rms_position_error_axes)
+    assert d["rms_control"] == list(m.rms_control) and isinstance(d["chattering"], list)
+    assert d["design"] == "hand" and d["samples"] == 5 and d["divergence_time"] is None
