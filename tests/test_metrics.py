@@ -2,7 +2,7 @@
 
 Source of every expected value: the definitions in the metrics module docstring and in
 ``Metrics`` (Table 2's index is the RMS over the samples of ||P - P_d||, Jiang, Lin & Song
-2019, Table 2; docs/paper-notes.md#item-9 for how the three axes are combined), evaluated
+2019, Table 2; docs/paper-notes.md#open-rms-index for how the three axes are combined), evaluated
 here with explicit Python loops over short hand-chosen runs, not with numpy's vectorised
 forms the module uses. The runs are synthetic ``SimResult`` objects (no simulation), so
 each case is an analytic one: numbers are exact or rounded only by a few floating-point
