@@ -12,6 +12,7 @@ operations, and the tolerance is ``rel=1e-12`` (a few ulps of those sums) unless
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -100,6 +101,10 @@ def test_window_boundary_and_default():
     assert compute_metrics(r, window_start=1.5).rms_position_error_window == pytest.approx(rms(en[3:]), **EXACT)
     assert compute_metrics(r, window_start=1.5 + 1e-9).rms_position_error_window == pytest.approx(en[4], **EXACT)
     assert compute_metrics(r).window_start == 0.0
+    # a sample within 1e-12 below the start is in the window (t_k = k Ts carries round-off):
+    # 1e-12 - 1e-12 == 0.0 exactly, so the sample t = 0 is in a window starting at 1e-12
+    assert compute_metrics(r, window_start=1e-12).rms_position_error_window == pytest.approx(rms(en), **EXACT)
+    assert compute_metrics(r, window_start=1e-11).rms_position_error_window == pytest.approx(rms(en[1:]), **EXACT)
     # 10 s exactly: default 0; 10.5 s: default 10 (window = the samples t >= 10)
     t10 = np.arange(21) * 0.5
     pos = np.zeros((21, 3))
@@ -157,7 +162,7 @@ def test_no_valid_sample_gives_nan_not_an_error():
               m.rms_yaw_error, m.max_yaw_error, m.rms_control_total, m.chattering_total,
               *m.rms_position_error_axes, *m.rms_control, *m.chattering):
         assert math.isnan(v)
-    assert len(m.rms_control) == 4 and len(m.rms_position_error_axes) == 3
+    assert len(m.rms_control) == 4 and len(m.rms_position_error_axes) == 3 and len(m.chattering) == 4
     assert m.samples == 0 and m.duration == 0.0
     assert m.saturation_fraction == (0.0, 0.0, 0.0, 0.0)
 
@@ -167,7 +172,20 @@ def test_one_valid_sample_has_no_chattering():
     m = compute_metrics(run(T5, P5, U5, ref=REF5, divergence_index=1))
     assert m.rms_position_error == 3.0 and m.max_position_error == 3.0 and m.duration == 0.0
     assert m.rms_control == pytest.approx((1.0, 0.0, 1.0, 0.5), **EXACT)
+    assert len(m.chattering) == 4
     assert all(math.isnan(c) for c in m.chattering) and math.isnan(m.chattering_total)
+
+
+@pytest.mark.parametrize("divergence_index", [0, 1, 2])
+def test_short_runs_warn_nothing(divergence_index):
+    """Runs with 0, 1 or 2 valid samples are measured without a numpy warning (an empty
+    mean or max is not taken: NaN is set explicitly), and the per-channel tuples keep their
+    lengths (3 axes, 4 channels)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        m = compute_metrics(run(T5, P5, U5, ref=REF5, divergence_index=divergence_index), window_start=1.9)
+    assert (len(m.rms_position_error_axes), len(m.rms_control), len(m.chattering)) == (3, 4, 4)
+    assert len(m.saturation_fraction) == 4
 
 
 def test_window_without_valid_sample_is_nan():
@@ -187,12 +205,25 @@ def test_saturation_fraction_counts_commands_at_a_limit_within_tolerance():
     m = compute_metrics(run(T5, P5, u, lower=lo, upper=hi))
     assert m.saturation_fraction == (0.75, 1.0, 0.0, 0.0)
     # limits of magnitude below 1: the tolerance is absolute, 1e-12
-    small = compute_metrics(run(T5, P5, [[0.1 - 5e-13, 0.1 - 5e-12, 0, 0]] * 4,
+    small = compute_metrics(run(T5, P5, [[0.1 - 5e-13, 0.1 - 1.5e-12, -0.1 + 5e-13, -0.1 + 1.5e-12]] * 4,
                                 lower=np.full(4, -0.1), upper=np.full(4, 0.1)))
-    assert small.saturation_fraction == (1.0, 0.0, 0.0, 0.0)
+    assert small.saturation_fraction == (1.0, 0.0, 1.0, 0.0)
+    # the tolerance band is closed: a command exactly at limit -+ tolerance counts
+    tol = 1e-12 * 1000.0
+    edge = compute_metrics(run(T5, P5, [[-1000.0 + tol, 1000.0 - tol, -1000.0 + 2 * tol, 0.0]] * 4,
+                               lower=lo, upper=hi))
+    assert edge.saturation_fraction == (1.0, 1.0, 0.0, 0.0)
     # only one side given: no saturation is counted
     one = compute_metrics(run(T5, P5, u, lower=lo, upper=None))
     assert one.saturation_fraction == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_duration_is_the_span_of_the_valid_samples():
+    """duration = t_last - t_first of the samples used (here a run whose clock starts at
+    5 s, so the span is not the last time)."""
+    t = [5.0 + v for v in T5]
+    assert compute_metrics(run(t, P5, U5)).duration == 2.0
+    assert compute_metrics(run(t, P5, U5, divergence_index=2)).duration == 0.5
 
 
 def test_to_dict_is_plain_data():
