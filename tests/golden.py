@@ -53,13 +53,15 @@ def verify_json(path: Path) -> dict:
 
 
 def generated_c(out_dir: Path) -> dict[str, str]:
-    """The C package of :data:`C_DESIGN`: file name -> text without the version lines."""
+    """The C package of :data:`C_DESIGN`: file name -> text without the version lines, the
+    checkout's location written as ``<repository>`` (the README and manifest state the source
+    file's path)."""
     import workbench as wb
 
     result = wb.generate_c(wb.load_design(C_DESIGN), out_dir)
     out = {}
     for path in sorted(Path(p) for p in result.files.values()):
-        text = path.read_text()
+        text = path.read_text().replace(str(ROOT), "<repository>")
         out[path.name] = "".join(ln for ln in text.splitlines(keepends=True) if not VERSION_LINE.search(ln))
     return out
 

@@ -3,7 +3,7 @@
  * Do not edit: change the design or the airframe file and regenerate.
  *
  *   design        pp_output_ism: PP + output ISM, G = C (A+BK)^-1 (Eq. 27), second-order law alpha = beta = 2 (Sec. 4.1.3)
- *   design file   /work/main/designs/jiang2019/pp_output_ism.yaml (sha256 bf933f0073a7e960a811297621ecbeb71737e3ea5f0a3c0b6e3b63b6b79f235f)
+ *   design file   <repository>/designs/jiang2019/pp_output_ism.yaml (sha256 bf933f0073a7e960a811297621ecbeb71737e3ea5f0a3c0b6e3b63b6b79f235f)
  *   airframe      jiang2019 (content hash 4bf86520e9760c823c80d4b02c89e4329042f186cce7dbafdc593312977bb584)
  *   sample time   0.001 s
  *
