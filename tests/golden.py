@@ -8,7 +8,7 @@ compared after it, by ``tests/test_behaviour_unchanged.py``:
 * ``verify --json`` of every design of ``designs/jiang2019/``, compared as parsed JSON with
   exact float equality;
 * the generated C package of ``pp_output_ism`` (``workbench codegen``), compared byte for
-  byte except the lines that state the workbench's version.
+  byte except the lines that state the workbench's version (and the checkout's path).
 
 Unlike ``tests/data/pinned/`` (tolerances for other machines, the numbers' provenance), this
 record is exact: it is about the code, not the physics. Regenerate only for a change of

@@ -5,7 +5,7 @@ The pattern is CasADi's own ``check_codegen`` (casadi ``test/python/helpers.py``
 with ``-std=c99 -pedantic -Wall -Wextra -Werror``, load the library back, compare every
 output with the interpreted Function to ~1e-12, and run it under valgrind. The reference
 of every equality test is ``Controller.step``, the one Function the workbench simulates
-(DESIGN.md: "there is no second, hand-written copy of the control law").
+(docs/design.md#one-control-law: "there is no second, hand-written copy of the control law").
 
 C versus the Function it was generated from checks the translation (wiring) only: a wrong
 law would be wrong on both sides. :func:`test_c_pp_step_equals_the_hand_computed_law`

@@ -76,7 +76,7 @@ def test_pole_placement_design_reproduces_printed_gains(designs):
 
 
 def test_hinf_design_reproduces_printed_gain(designs):
-    """Sec. 4.1.4 with NOTES.md misprint 7 (applied negated): [865, 1576.4, 654.5, 50.1]
+    """Sec. 4.1.4 with docs/paper-notes.md#item-7 (applied negated): [865, 1576.4, 654.5, 50.1]
     to 0.1 % (half a unit of the last printed digit is at most 1e-3 relative, for 50.1;
     measured 2.6e-4), through the LMI of the design file (gamma = 91.124)."""
     d = designs["hinf_ism"]
@@ -90,7 +90,7 @@ def test_hinf_design_reproduces_printed_gain(designs):
 
 
 def test_min_gamma_design_reaches_optimal_gamma(tmp_path):
-    """NOTES.md: the optimal gamma of the Sec. 4.1.4 problem is about 85.6."""
+    """docs/paper-notes.md#fact-hinf-gain: the optimal gamma of the Sec. 4.1.4 problem is about 85.6."""
     pos = "  nominal: {method: hinf, Q: [100, 100, 50, 30], R: 1, gamma: min}"
     d = load_design(_write(tmp_path, BASE.format(position=pos, yaw=PP_YAW)))
     # "about 85.6": within the rounding of the printed digit (measured 85.598)
@@ -111,7 +111,7 @@ def test_lqr_design_is_riccati_solution(designs):
 
 # ------------------------------------------------------------------------- manifolds
 def test_theorem2_residual_values(designs):
-    """NOTES.md facts: ~1e-16 for G = C(A+BK)^-1 (Eq. 27); ~0.65 for G = B^T with PP. The
+    """docs/paper-notes.md#fact-theorem2-residual: ~1e-16 for G = C(A+BK)^-1 (Eq. 27); ~0.65 for G = B^T with PP. The
     analytic value for B^T: per axis the steady e_P1 under unit Delta_F is 679/1800 (from
     e' = (A+BK)e + B_d d), so the Frobenius norm over three axes is sqrt(3) * 679/1800."""
     out = designs["pp_output_ism"]
@@ -178,7 +178,7 @@ def test_missing_airframe_names_key(tmp_path):
 
 # ------------------------------------------------------------------------- verify
 def test_verify_flags_paper_gains_on_edge_of_theorem1(designs):
-    """NOTES.md: alpha = beta = 2 sits exactly on the edge alpha - beta^2/2 = 0 of
+    """docs/paper-notes.md#fact-theorem1-edge: alpha = beta = 2 sits exactly on the edge alpha - beta^2/2 = 0 of
     Theorem 1's condition, so no disturbance-rate bound is covered."""
     v = verify(designs["pp_output_ism"])
     reach = [c for c in v.checks if c.name == "reachability"]
@@ -188,7 +188,7 @@ def test_verify_flags_paper_gains_on_edge_of_theorem1(designs):
 
 
 def test_verify_flags_boundary_layer_yaw_loop(designs, tmp_path):
-    """NOTES.md / Sec. 4.1.5: rho Ts / eps = 1e4 >> 2 with G_psi = [0 1]: unstable in
+    """docs/paper-notes.md#fact-boundary-layer-yaw / Sec. 4.1.5: rho Ts / eps = 1e4 >> 2 with G_psi = [0 1]: unstable in
     discrete time. With the output manifold for yaw, G B = -1/450 and the gain is
     1e4 / 450^2 = 0.049 (analytic), stable."""
     v = verify(designs["first_order_output_ism"])

@@ -30,7 +30,7 @@ from workbench.errors import ConfigError
 
 
 def test_paper_delta_as_printed():
-    """The 6x9 Delta printed after Eq. (37), with "0165" read as 0.165 (NOTES.md item 6)."""
+    """The 6x9 Delta printed after Eq. (37), with "0165" read as 0.165 (docs/paper-notes.md#item-6)."""
     assert PAPER_DELTA.shape == (6, 9)
     assert PAPER_DELTA[2, 1] == 0.165
     assert PAPER_DELTA[0, 0] == -0.239 and PAPER_DELTA[5, 8] == 0.343

@@ -1,7 +1,7 @@
 """The derived feedback linearization (Sec. 2.1, Eqs. 12-18 and 33-36).
 
 Sources of truth, one per test: an independent sympy derivation written from the paper
-(tests/reference/sympy_helicopter.py, with NOTES.md's corrections); finite differences
+(tests/reference/sympy_helicopter.py, with the corrections of docs/paper-notes.md#misprints); finite differences
 along trajectories of the nonlinear model; analytic facts (relative degrees, det D).
 Every check runs on the paper's airframe and on a second one with J_xz != 0 and a coupled
 control matrix.
@@ -44,7 +44,7 @@ def test_relative_degrees(lin):
 
 
 def test_error_coordinates_match_sympy(lin):
-    """e_P3 (NOTES.md misprint 1: with e3), e_P4 (before Eq. 15), e_psi2 (Eq. 16)."""
+    """e_P3 (docs/paper-notes.md#item-1: with e3), e_P4 (before Eq. 15), e_psi2 (Eq. 16)."""
     rng = np.random.default_rng(1)
     for _ in range(5):
         xi, v = _random_point(lin, rng)
@@ -58,7 +58,7 @@ def test_error_coordinates_match_sympy(lin):
 
 
 def test_drift_and_decoupling_match_sympy(lin):
-    """f_Pe and u_P of Eq. (15), and the paper's split of Eq. (17) (NOTES.md item 3)."""
+    """f_Pe and u_P of Eq. (15), and the paper's split of Eq. (17) (docs/paper-notes.md#item-3)."""
     rng = np.random.default_rng(2)
     for _ in range(5):
         xi, v = _random_point(lin, rng)
@@ -82,7 +82,7 @@ def test_drift_and_decoupling_match_sympy(lin):
 
 def test_disturbance_channels_match_eq18(lin):
     """Eq. (18): Delta_F enters e_P2 only (unmatched); M_p enters e_P4 with a zero third
-    body entry (NOTES.md misprint 2); M_psi enters e_psi2."""
+    body entry (docs/paper-notes.md#item-2); M_psi enters e_psi2."""
     rng = np.random.default_rng(3)
     for _ in range(5):
         xi, _ = _random_point(lin, rng)
@@ -99,7 +99,7 @@ def test_disturbance_channels_match_eq18(lin):
 
 
 def test_matched_force_disturbance_third_entry_is_zero(lin):
-    """NOTES.md misprint 2: in body axes M_p = -(1/m) [T dM2, -T dM1, 0] (not T_m'')."""
+    """docs/paper-notes.md#item-2: in body axes M_p = -(1/m) [T dM2, -T dM1, 0] (not T_m'')."""
     rng = np.random.default_rng(4)
     t = ca.SX.sym("t", 3)
     R_f = ca.Function("R", [t], [rotation_matrix(t)])
@@ -234,7 +234,7 @@ def test_paper_hover_commands_are_zero(jiang_airframe):
 @pytest.mark.slow
 def test_printed_forms_hold_symbolically():
     """The sympy reference itself: Eq. (15)'s f_Pe, u_P and the expression before it for
-    e_P4, and NOTES.md's corrected Eq. (17), are identities (symbolic simplification)."""
+    e_P4, and the corrected Eq. (17) (docs/paper-notes.md#item-3), are identities (symbolic simplification)."""
     import sympy as sp
 
     d = ref_sym.derivation()

@@ -102,7 +102,7 @@ def test_derivatives_match_finite_differences(smooth):
 
 
 def test_literal_switch_position_continuous_velocity_jumps():
-    """NOTES.md: P_d continuous at t = 7 s, y_d' jumps by 10 * 4 pi / 23 ~ 5.46 m/s."""
+    """docs/paper-notes.md#fact-reference-jump: P_d continuous at t = 7 s, y_d' jumps by 10 * 4 pi / 23 ~ 5.46 m/s."""
     ref = figure_eight()
     left, right = one_sided_limits(ref, 7.0)
     at7 = ref.evaluate(7.0)

@@ -2,7 +2,7 @@
 
 Sources cited per test: the paper's Eqs. (29)-(30) and Secs. 4.1.1 / 4.1.4;
 docs/paper-notes.md (facts: #fact-pp-gains, #fact-hinf-gain; misprint 7:
-docs/paper-notes.md#item-7; "NOTES.md" below means that page), analytic results (stated in each test), and slycot as an
+docs/paper-notes.md#item-7; cited below by anchor), analytic results (stated in each test), and slycot as an
 independent implementation.
 
 Convention: u = K x, closed loop A + B K.
@@ -37,7 +37,7 @@ A4 = np.diag(np.ones(3), 1)
 B4 = np.array([[0.0], [0.0], [0.0], [1.0]])
 BW4 = np.array([[0.0], [1.0], [0.0], [0.0]])  # unmatched disturbance enters e_P2 (Eq. 29, B_Pd)
 QW4 = np.diag([100.0, 100.0, 50.0, 30.0])  # Sec. 4.1.4 cost matrix, per axis
-CZ4 = np.vstack([QW4, np.zeros((1, 4))])  # z = [Q e; u]  (NOTES.md: Q as an output weight)
+CZ4 = np.vstack([QW4, np.zeros((1, 4))])  # z = [Q e; u]  (docs/paper-notes.md#fact-hinf-gain: Q as an output weight)
 DZ4 = np.array([[0.0], [0.0], [0.0], [0.0], [1.0]])
 
 # Eq. (29), state order e_P1(3), e_P2(3), e_P3(3), e_P4(3)
@@ -54,8 +54,8 @@ B_PSI = np.array([[0.0], [1.0]])
 K_PP_AXIS = -np.array([1800.0, 2430.0, 679.0, 50.0])  # Sec. 4.1.1
 K_HINF_PRINTED = -np.array([865.0, 1576.4, 654.5, 50.1])  # Sec. 4.1.4 with misprint 7's sign
 
-GAMMA_FIT = 91.124  # measured: best reproduces the printed gain (NOTES.md: "gamma ~= 91.1")
-GAMMA_OPT = 85.598  # measured: infimum of achievable gamma (NOTES.md: "about 85.6")
+GAMMA_FIT = 91.124  # measured: best reproduces the printed gain (docs/paper-notes.md#fact-hinf-gain: "gamma ~= 91.1")
+GAMMA_OPT = 85.598  # measured: infimum of achievable gamma (docs/paper-notes.md#fact-hinf-gain: "about 85.6")
 
 
 def axis_gain(K12: np.ndarray) -> np.ndarray:
@@ -83,7 +83,7 @@ def central_riccati_gain(A, B, Bw, Cz, gamma):
 
 def test_pole_placement_reproduces_paper_position_gain_eq29():
     """Sec. 4.1.1: poles (-1, -4, -15, -30) per axis on the 12-state system (29) give
-    K_Pe = -[1800 I, 2430 I, 679 I, 50 I] (NOTES.md, facts).
+    K_Pe = -[1800 I, 2430 I, 679 I, 50 I] (docs/paper-notes.md#fact-pp-gains).
 
     Analytic: (s+1)(s+4)(s+15)(s+30) = s^4 + 50 s^3 + 679 s^2 + 2430 s + 1800, and for the
     integrator chain the gain entries are these coefficients, negated.
@@ -182,7 +182,7 @@ def test_lqr_lmi_coupled_with_cross_term_equals_riccati():
 
 
 def test_hinf_lmi_reproduces_printed_gain_sec414():
-    """Sec. 4.1.4 + NOTES.md (facts, misprint 7): the central H-inf state feedback of the
+    """Sec. 4.1.4 + docs/paper-notes.md#fact-hinf-gain and #item-7: the central H-inf state feedback of the
     12-state Eq. (29) with Bw = [0; I3; 0; 0], z = [Q e; u], Q = kron(diag(100,100,50,30), I3),
     R = 1, at gamma ~= 91.1 reproduces K = -[865, 1576.4, 654.5, 50.1] per axis (the
     paper prints positive entries; those are unstable).
@@ -222,7 +222,7 @@ def test_hinf_lmi_fixed_gamma_is_central_riccati_gain(gamma):
 
 
 def test_hinf_min_gamma_reaches_optimum():
-    """NOTES.md (facts): the optimal gamma is about 85.6. Reference: bisection on the
+    """docs/paper-notes.md#fact-hinf-gain: the optimal gamma is about 85.6. Reference: bisection on the
     existence of a stabilising PSD central Riccati solution (independent of the LMI).
     Task spec: LMI optimum within 1 % of it; achieved norm (independent) within 1 % of the
     LMI gamma."""
@@ -246,7 +246,7 @@ def test_hinf_min_gamma_reaches_optimum():
     assert r.gamma == pytest.approx(r.info["backoff"] * r.info["gamma_min"])
     assert r.achieved_hinf_norm == pytest.approx(r.info["gamma_min"], rel=1e-2)
     assert r.achieved_hinf_norm == pytest.approx(r.gamma, rel=1e-2)
-    # minimising gamma drives the gain towards infinity (NOTES.md): far above the printed one
+    # minimising gamma drives the gain towards infinity (docs/paper-notes.md#fact-hinf-gain): far above the printed one
     assert np.all(np.abs(r.K[0]) > np.abs(K_HINF_PRINTED))
 
 

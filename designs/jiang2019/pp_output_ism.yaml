@@ -1,5 +1,5 @@
 # Sec. 4.1.3: the paper's method, PP + output ISM, G = C (A + B K)^-1 (Eq. 27) for both
-# subsystems (NOTES.md convention for output designs), second-order law alpha = beta = 2.
+# subsystems (docs/paper-notes.md#fact-yaw-manifold), second-order law alpha = beta = 2.
 name: pp_output_ism
 description: "PP + output ISM, G = C (A+BK)^-1 (Eq. 27), second-order law alpha = beta = 2 (Sec. 4.1.3)"
 airframe: ../../models/jiang2019.yaml

@@ -19,7 +19,7 @@ designs:
   - hinf_output_ism.yaml        # workbench variant: H-infinity nominal gain + output ISM
 
 scenario:
-  duration: 30.0          # s; not stated in the paper: take-off plus one 23 s figure-8 (NOTES.md)
+  duration: 30.0          # s; not stated in the paper: take-off plus one 23 s figure-8 (docs/paper-notes.md#open-duration-sample-time)
   sample_time: 0.001      # s; not stated in the paper; must equal every design's sample_time
   substeps: 1             # RK4 steps per controller sample (plant step 1 ms)
   flapping: true          # Eq. (38), tau_f = 0.1 s

@@ -1,7 +1,7 @@
 """An independent sympy derivation of the feedback linearization of Sec. 2.1.
 
 Written from the paper's equations (Eqs. 6, 7, 10, 12-17) with the corrections of
-NOTES.md, by hand, in sympy: it shares no code with ``workbench.linearization``. The
+docs/paper-notes.md#misprints, by hand, in sympy: it shares no code with ``workbench.linearization``. The
 tests compare the two numerically at random states.
 """
 
@@ -47,17 +47,17 @@ def ddt(expr, omegadot=(0, 0, 0), Tddot=0):
 @lru_cache
 def derivation():
     """Return the reference quantities as sympy expressions (earth-frame, zero reference)."""
-    e_P3 = g * e3 - R * e3 * T / m  # NOTES.md misprint 1 (with e3)
+    e_P3 = g * e3 - R * e3 * T / m  # docs/paper-notes.md#item-1 (with e3)
     e_P4 = ddt(e_P3)
     e_P4_printed = -R * S(omega) * e3 * T / m - R * e3 * Td / m  # text before Eq. (15)
     f_Pe = ddt(e_P4)
     f_Pe_printed = -R * S(omega) ** 2 * e3 * T / m - 2 * R * S(omega) * e3 * Td / m  # Eq. (15)
     u_P_total = ddt(e_P4, (Mphi, Mtheta, Mpsi), Tdd) - f_Pe
     u_P_printed = -R * sp.Matrix([T * Mtheta, -T * Mphi, Tdd]) / m  # Eq. (15)
-    M_p = -R * sp.Matrix([T * dM2, -T * dM1, 0]) / m  # NOTES.md misprint 2
+    M_p = -R * sp.Matrix([T * dM2, -T * dM1, 0]) / m  # docs/paper-notes.md#item-2
     e_psi2 = (Sf * q + Cf * r) / Ct  # Eq. (16)
     phid, thetad = Thetadot[0], Thetadot[1]
-    # NOTES.md misprint 3: the paper's f_psi_e (it contains the M_theta term)
+    # docs/paper-notes.md#item-3: the paper's f_psi_e (it contains the M_theta term)
     f_psi_paper = (Cf * phid * q + Sf * Mtheta - Sf * phid * r) / Ct + (Sf * q + Cf * r) * St * thetad / Ct**2
     u_psi_paper = Cf / Ct * Mpsi  # Eq. (17)
     e_psi2_dot = ddt(sp.Matrix([e_psi2]), (Mphi, Mtheta, Mpsi))[0]

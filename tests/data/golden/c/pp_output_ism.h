@@ -3,8 +3,8 @@
  * Do not edit: change the design or the airframe file and regenerate.
  *
  *   design        pp_output_ism: PP + output ISM, G = C (A+BK)^-1 (Eq. 27), second-order law alpha = beta = 2 (Sec. 4.1.3)
- *   design file   <repository>/designs/jiang2019/pp_output_ism.yaml (sha256 bf933f0073a7e960a811297621ecbeb71737e3ea5f0a3c0b6e3b63b6b79f235f)
- *   airframe      jiang2019 (content hash 4bf86520e9760c823c80d4b02c89e4329042f186cce7dbafdc593312977bb584)
+ *   design file   <repository>/designs/jiang2019/pp_output_ism.yaml (sha256 420adf3f41bff036bbed8b6e5587b649c5b15215ea2488da73c5cbd265fe1d11)
+ *   airframe      jiang2019 (content hash 4dec41d6e7fdeea536e388d5685402d7ffbd4ef9cf13340f535417c497c96af2)
  *   sample time   0.001 s
  *
  * Usage (see README.md):
@@ -40,7 +40,7 @@ extern "C" {
 #define PP_OUTPUT_ISM_COS_MIN 0.001 /* the law divides by cos(phi) and cos(theta) */
 #define PP_OUTPUT_ISM_DESIGN "pp_output_ism"
 #define PP_OUTPUT_ISM_AIRFRAME "jiang2019"
-#define PP_OUTPUT_ISM_AIRFRAME_HASH "4bf86520e9760c823c80d4b02c89e4329042f186cce7dbafdc593312977bb584"
+#define PP_OUTPUT_ISM_AIRFRAME_HASH "4dec41d6e7fdeea536e388d5685402d7ffbd4ef9cf13340f535417c497c96af2"
 
 /* ---- return codes of pp_output_ism_step (0..2 are the CasADi Function's status output) */
 #define PP_OUTPUT_ISM_STATUS_OK 0        /* commands valid, state advanced */
