@@ -16,15 +16,10 @@ import pytest
 import sympy
 
 from workbench.errors import ConfigError
-from workbench.expressions import MAX_LENGTH, parse_expression
-from workbench.linearization import REF_SIZE
-from workbench.references import (
-    Reference,
-    figure_eight,
-    from_expressions,
-    hover,
-    step,
-)
+from workbench.simulation.expressions import MAX_LENGTH, parse_expression
+from workbench.model.linearization import REF_SIZE
+from workbench.simulation.references import Reference, step
+from workbench.simulation import figure_eight, from_expressions, hover
 
 TWO_PI_23 = 2 * np.pi / 23
 FOUR_PI_23 = 4 * np.pi / 23

@@ -1,19 +1,33 @@
 """workbench: a design workbench for flight controllers of small unmanned helicopters.
 
 The first method implemented is the integral sliding-mode control of Jiang, Lin & Song
-(2019), J. Franklin Inst. 356, 2668-2689. Public names are re-exported here; the heavier
-ones (synthesis needs cvxpy, simulation compiles C) are imported on first use.
+(2019), J. Franklin Inst. 356, 2668-2689. The packages follow the flow of data:
+:mod:`~workbench.model` (airframe, symbolic model, linearization) ->
+:mod:`~workbench.design` (error systems, gains, manifolds, laws, the controller) ->
+:mod:`~workbench.verification` -> :mod:`~workbench.simulation` -> :mod:`~workbench.study` and
+:mod:`~workbench.campaign` -> :mod:`~workbench.report`, and :mod:`~workbench.codegen` for
+the flight computer (``docs/architecture.md``). The names a notebook needs are here; the
+heavier ones (synthesis needs cvxpy, simulation compiles C) are imported on first use.
 
 >>> import workbench as wb
->>> design = wb.load_design("designs/jiang2019/pp_output_ism.yaml")     # doctest: +SKIP
->>> print(wb.verify(design).to_text())                                  # doctest: +SKIP
->>> result = wb.simulate(design, wb.Scenario(duration=30.0))            # doctest: +SKIP
+>>> design = wb.load_design("designs/jiang2019/pp_output_ism.yaml")
+>>> design
+Design('pp_output_ism', airframe='jiang2019', Ts=0.001, position=pole_placement + output ISM (second_order), yaw=pole_placement + output ISM (second_order))
+>>> wb.verify(design).check("position", "hurwitz").passed
+True
+>>> result = wb.simulate(design, wb.Scenario(duration=1.0))
+>>> result.diverged, result.n_steps
+(False, 1000)
 """
 
-from importlib import import_module
+from importlib import import_module, metadata
 
-from .airframe import Airframe, airframe_from_dict, load_airframe
-from .errors import (
+try:
+    __version__ = metadata.version("workbench")
+except metadata.PackageNotFoundError:  # pragma: no cover - a source tree that is not installed
+    __version__ = "unknown"
+
+from .errors import (  # noqa: E402
     CodegenError,
     ConfigError,
     DesignError,
@@ -22,34 +36,51 @@ from .errors import (
     SynthesisError,
     WorkbenchError,
 )
-from .inspection import AirframeInspection, inspect_airframe
-from .linearization import FeedbackLinearization, HoverTrim, reference_vector
-from .model import HeliModel
+from .model import (  # noqa: E402
+    Airframe,
+    AirframeInspection,
+    FeedbackLinearization,
+    HeliModel,
+    HoverTrim,
+    airframe_from_dict,
+    inspect_airframe,
+    load_airframe,
+    reference_vector,
+)
 
-#: name -> module, imported on first access (PEP 562)
+#: name -> package that defines it, imported on first access (PEP 562). No subpackage of
+#: workbench shares a name with one of these, so importing a subpackage never replaces them.
 _LAZY = {
-    "Design": "designs",
-    "load_design": "designs",
-    "design_from_spec": "designs",
-    "Controller": "controllers",
-    "error_systems": "error_systems",
-    "verify": "verify",
-    "Verification": "verify",
-    "Scenario": "simulate",
-    "SimResult": "simulate",
-    "ClosedLoop": "simulate",
-    "simulate": "simulate",
-    "compute_metrics": "metrics",
-    "Metrics": "metrics",
+    "Design": "design",
+    "load_design": "design",
+    "design_from_spec": "design",
+    "Controller": "design",
+    "error_systems": "design",
+    "verify": "verification",
+    "Verification": "verification",
+    "Scenario": "simulation",
+    "SimResult": "simulation",
+    "ClosedLoop": "simulation",
+    "WindModel": "simulation",
+    "figure_eight": "simulation",
+    "hover": "simulation",
+    "simulate": "simulation",
+    "compute_metrics": "simulation",
+    "Metrics": "simulation",
+    "Study": "study",
     "load_study": "study",
     "run_study": "study",
+    "compare": "report",
     "write_study_report": "report",
     "generate_c": "codegen",
     "build_c": "codegen",
     "load_c": "codegen",
-    "run_campaign": "montecarlo",
-    "load_campaign": "montecarlo",
-    "rerun_sample": "montecarlo",
+    "run_campaign": "campaign",
+    "load_campaign": "campaign",
+    "rerun_sample": "campaign",
+    "place_poles": "design.synthesis",
+    "lqr_riccati": "design.synthesis",
+    "hinf_state_feedback": "design.synthesis",
 }
 
 
@@ -57,6 +88,10 @@ def __getattr__(name):
     if name in _LAZY:
         return getattr(import_module(f".{_LAZY[name]}", __name__), name)
     raise AttributeError(f"module 'workbench' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
 
 
 __all__ = [
@@ -72,6 +107,7 @@ __all__ = [
     "SimulationError",
     "SynthesisError",
     "WorkbenchError",
+    "__version__",
     "airframe_from_dict",
     "inspect_airframe",
     "load_airframe",

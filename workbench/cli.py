@@ -18,14 +18,14 @@ __all__ = ["main"]
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
-    from .airframe import load_airframe
-    from .inspection import inspect_airframe
+    from .model.airframe import load_airframe
+    from .model.inspection import inspect_airframe
 
     airframe = load_airframe(args.airframe)
     result = inspect_airframe(airframe, flapping=not args.no_flapping)
     print(result.to_text())
     if args.latex is not None:
-        from .latex import write_drift_latex
+        from .model.latex import write_drift_latex
 
         path = write_drift_latex(airframe, args.latex)
         print(f"\nderived f_Pe and f_psi_e written as LaTeX to {path}")
@@ -33,8 +33,8 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from .designs import load_design
-    from .verify import verify
+    from .design.build import load_design
+    from .verification.checks import verify
 
     result = verify(load_design(args.design))
     print(result.to_json() if args.json else result.to_text())
@@ -44,39 +44,30 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 def _cmd_compare(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from .report import write_study_report
-    from .study import load_study, run_study
+    from .campaign.run import load_campaign
+    from .report import compare
+    from .study import load_study
 
     study = load_study(args.study)
     if args.series_every < 1:
         raise ConfigError(f"--series-every: expected an integer >= 1, found {args.series_every}")
-    campaign = None
-    if args.campaign is not None:  # checked before the study runs
-        from .montecarlo import load_campaign
-
-        campaign = load_campaign(args.campaign)
-        if Path(campaign.study.source).resolve() != Path(args.study).resolve():
-            raise ConfigError(f"is a campaign of {campaign.study.source}, not of {args.study}", file=str(args.campaign))
-    if args.output.exists() and not args.output.is_dir():
-        raise ConfigError("expected a report directory, found a file", file=str(args.output))
-    total = len(study.design_paths)
-    with tqdm(total=total, desc="designs", unit="design", disable=args.quiet) as bar:
+    campaign = None if args.campaign is None else load_campaign(args.campaign)
+    with tqdm(total=len(study.design_paths), desc="designs", unit="design", disable=args.quiet) as bar:
 
         def progress(index, total, name, stage):
             bar.set_postfix_str(f"{name}: {stage}")
             if stage in ("done", "failed"):
                 bar.update(1)
 
-        result = run_study(study, progress=progress)
-    report = write_study_report(result, args.output, series_every=args.series_every, campaign=campaign)
-    print(result.to_text())
-    print(f"\nreport: {report.index}")
+        comparison = compare(study, args.output, campaign=campaign, series_every=args.series_every,
+                             progress=progress)
+    print(comparison.to_text())
     return 0
 
 
 def _cmd_codegen(args: argparse.Namespace) -> int:
     from .codegen import build_c, generate_c
-    from .designs import load_design
+    from .design.build import load_design
 
     design = load_design(args.design)
     result = generate_c(design, args.output, name=args.name)
@@ -88,19 +79,16 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
-    import json
+    from .campaign.run import campaign_seed, rerun_sample, run_campaign
 
-    from .montecarlo import MANIFEST, rerun_sample, run_campaign
-
-    manifest = args.output / MANIFEST
     if args.rerun is not None:
         from .report import write_study_report
 
         if args.samples is not None:
             raise ConfigError("--rerun re-runs one sample: expected no --samples with it")
         seed = args.seed
-        if manifest.exists():  # a campaign directory: its seed, and the report beside it
-            known = json.loads(manifest.read_text())["seed"]
+        known = campaign_seed(args.output)
+        if known is not None:  # a campaign directory: its seed, and the report beside it
             if seed is not None and seed != known:
                 raise ConfigError(f"the campaign in this directory has seed {known}, found --seed {seed}", file=str(args.output))
             seed = known

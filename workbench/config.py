@@ -8,8 +8,12 @@ the file, the dotted key path (with list indices), what was expected and what wa
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
+import keyword
 import math
 import numbers
+import re
 import reprlib
 from os import PathLike
 from pathlib import Path
@@ -24,7 +28,11 @@ from .errors import ConfigError
 
 __all__ = [
     "Frozen",
+    "c_identifier_problem",
+    "check_int",
+    "check_matrix",
     "check_real",
+    "defaults",
     "Real",
     "PositiveReal",
     "found",
@@ -270,6 +278,64 @@ def check_real(value: Any, what: str, *, positive: bool = False, allow_none: boo
     if positive and not value > 0:
         raise ConfigError(f"{what}: expected a positive number (> 0), found {value!r}")
     return value
+
+
+_C_IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+_C_KEYWORDS = frozenset((
+    "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum",
+    "extern", "float", "for", "goto", "if", "inline", "int", "long", "register", "restrict", "return",
+    "short", "signed", "sizeof", "static", "struct", "switch", "typedef", "union", "unsigned", "void",
+    "volatile", "while", "_Bool", "_Complex", "_Imaginary",
+))
+
+def c_identifier_problem(name: Any) -> str | None:
+    """Why ``name`` cannot prefix C symbols, or None: the one rule for design names and C
+    prefixes (an identifier ``[A-Za-z][A-Za-z0-9_]*`` that is not a C or Python keyword)."""
+    if not isinstance(name, str) or _C_IDENTIFIER.fullmatch(name) is None:
+        return "must be an identifier [A-Za-z][A-Za-z0-9_]*"
+    if name in _C_KEYWORDS or keyword.iskeyword(name):
+        return "must not be a C or Python keyword"
+    return None
+
+
+def check_int(value: Any, what: str, minimum: int = 0) -> int:
+    """An integer argument of a library call, ``>= minimum``: ConfigError naming ``what``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
+        raise ConfigError(f"{what}: expected an integer >= {minimum}, found {value!r:.40}")
+    return int(value)
+
+
+def check_matrix(value: Any, shape: tuple[int, int], what: str) -> np.ndarray:
+    """A finite matrix argument of a given shape (read-only copy): ConfigError naming ``what``."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{what}: expected a {shape[0]}x{shape[1]} matrix of numbers, "
+                          f"found {type(value).__name__}") from None
+    if arr.shape != shape:
+        raise ConfigError(f"{what}: expected shape {shape}, found {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{what}: every entry must be finite")
+    arr.setflags(write=False)
+    return arr
+
+
+def defaults(obj: Any) -> dict[str, Any]:
+    """The default values of a library function's or dataclass's parameters, by name.
+
+    The file schemas take their defaults from here, so that the paper's numbers are written
+    once, in the library object that uses them.
+    """
+    if dataclasses.is_dataclass(obj):
+        out = {}
+        for f in dataclasses.fields(obj):
+            if f.default is not dataclasses.MISSING:
+                out[f.name] = f.default
+            elif f.default_factory is not dataclasses.MISSING:
+                out[f.name] = f.default_factory()
+        return out
+    return {n: p.default for n, p in inspect.signature(obj).parameters.items()
+            if p.default is not inspect.Parameter.empty}
 
 
 class Frozen(BaseModel):

@@ -12,14 +12,7 @@ math through CasADi's code generator, the API and build files from templates),
 
 from .binding import CompiledController, CStep, CStepFunction, load_c
 from .build import CFLAGS, LAW_CFLAGS, build_c, read_manifest
-from .emit import (
-    STATUS_BAD_ARGUMENT,
-    STATUS_CODES,
-    STATUS_NONFINITE,
-    CodegenResult,
-    describe,
-    generate_c,
-)
+from .emit import STATUS_BAD_ARGUMENT, STATUS_CODES, STATUS_NONFINITE, CodegenResult, describe, generate_c
 
 __all__ = [
     "CFLAGS",

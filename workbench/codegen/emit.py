@@ -18,11 +18,9 @@ from __future__ import annotations
 
 import hashlib
 import json
-import keyword
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from importlib.metadata import PackageNotFoundError, version
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -31,17 +29,12 @@ import casadi as ca
 import jinja2
 import numpy as np
 
-from ..controllers import (
-    COS_MIN,
-    N_MEAS,
-    STATUS_ATTITUDE,
-    STATUS_OK,
-    STATUS_THRUST,
-    T_MIN_FRACTION,
-)
+from ..design.controller import minimum_thrust, COS_MIN, N_MEAS, STATUS_ATTITUDE, STATUS_OK, STATUS_THRUST, T_MIN_FRACTION
+from .. import __version__
+from .. import signals as sig
+from ..config import c_identifier_problem
 from ..errors import CodegenError
-from ..linearization import REF_SIZE
-from ..model import COMMAND_NAMES, THETA_SLICE
+from ..model.linearization import REF_SIZE
 
 __all__ = [
     "MEAS_FIELDS",
@@ -69,24 +62,17 @@ STATUS_CODES: Mapping[str, int] = {
 
 #: Fields of ``<name>_meas``: (C name, length, meaning); concatenated they are ``meas``.
 MEAS_FIELDS: tuple[tuple[str, int, str], ...] = (
-    ("P", 3, "position [x, y, z], m, earth frame (z down)"),
-    ("V", 3, "velocity [u, v, w], m/s, earth frame (w down)"),
-    ("Theta", 3, "Euler angles [phi, theta, psi], rad (Z-Y-X, body to earth)"),
-    ("omega", 3, "body rates [p, q, r], rad/s"),
+    ("P", sig.P.stop - sig.P.start, "position [x, y, z], m, earth frame (z down)"),
+    ("V", sig.V.stop - sig.V.start, "velocity [u, v, w], m/s, earth frame (w down)"),
+    ("Theta", sig.THETA.stop - sig.THETA.start, "Euler angles [phi, theta, psi], rad (Z-Y-X, body to earth)"),
+    ("omega", sig.OMEGA.stop - sig.OMEGA.start, "body rates [p, q, r], rad/s"),
 )
 #: Fields of ``<name>_ref``: (C name, shape, meaning); concatenated (row major) they are ``ref``.
 REF_FIELDS: tuple[tuple[str, tuple[int, ...], str], ...] = (
-    ("P_d", (5, 3), "P_d[k][axis]: k-th time derivative of the position reference, m/s^k, k = 0..4"),
-    ("psi_d", (3,), "psi_d, psi_d', psi_d'': yaw reference and its derivatives, rad/s^k"),
+    ("P_d", (sig.REF_DERIVATIVES, 3), "P_d[k][axis]: k-th time derivative of the position reference, m/s^k, k = 0..4"),
+    ("psi_d", (sig.REF_YAW.stop - sig.REF_YAW.start,), "psi_d, psi_d', psi_d'': yaw reference and its derivatives, rad/s^k"),
 )
 
-_IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
-_C_KEYWORDS = frozenset((
-    "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else", "enum",
-    "extern", "float", "for", "goto", "if", "inline", "int", "long", "register", "restrict", "return",
-    "short", "signed", "sizeof", "static", "struct", "switch", "typedef", "union", "unsigned", "void",
-    "volatile", "while", "_Bool", "_Complex", "_Imaginary",
-))
 _TEMPLATES = Path(__file__).with_name("templates")
 
 
@@ -127,13 +113,9 @@ class CodegenResult:
 
 # ----------------------------------------------------------------------------- helpers
 def _check_name(name: str) -> str:
-    if not isinstance(name, str) or _IDENTIFIER.fullmatch(name) is None:
-        raise CodegenError(
-            f"the C prefix must be an identifier [A-Za-z][A-Za-z0-9_]* (it prefixes every C "
-            f"symbol), got {name!r}"
-        )
-    if name in _C_KEYWORDS or keyword.iskeyword(name):
-        raise CodegenError(f"the C prefix must not be a C or Python keyword, got {name!r}")
+    problem = c_identifier_problem(name)
+    if problem is not None:
+        raise CodegenError(f"the C prefix {problem} (it prefixes every C symbol), got {name!r}")
     return name
 
 
@@ -195,7 +177,7 @@ def _check_layout(step: ca.Function, controller) -> None:
         sp = step.sparsity_in(i)
         if sp.shape != (n, 1) or not sp.is_dense():
             raise CodegenError(f"step input {label!r} must be a dense {n}x1 vector, got {sp.dim()}")
-    sizes = {"u_c": len(COMMAND_NAMES), "state_next": controller.n_state, "aux": len(controller.aux_names), "status": 1}
+    sizes = {"u_c": len(sig.COMMAND.names), "state_next": controller.n_state, "aux": len(controller.aux_names), "status": 1}
     for i, (label, n) in enumerate(sizes.items()):
         sp = step.sparsity_out(i)
         if sp.shape != (n, 1) or not sp.is_dense():
@@ -221,10 +203,6 @@ def describe(design, *, name: str | None = None) -> dict[str, Any]:
     ctrl = design.controller
     af = design.airframe
     NAME = name.upper()
-    try:
-        wb_version = version("workbench")
-    except PackageNotFoundError:  # pragma: no cover - running from a source tree
-        wb_version = "unknown"
     law = f"{name}_law"
     x0 = np.asarray(ctrl.initial_state(), dtype=float)
     if x0.shape != (ctrl.n_state,):
@@ -248,19 +226,19 @@ def describe(design, *, name: str | None = None) -> dict[str, Any]:
             "mass": float(af.mass),
             "gravity": float(af.gravity),
         },
-        "thrust_min": T_MIN_FRACTION * af.mass * af.gravity,
-        "thrust_min_c": _c_double(T_MIN_FRACTION * af.mass * af.gravity),
+        "thrust_min": minimum_thrust(af),
+        "thrust_min_c": _c_double(minimum_thrust(af)),
         "thrust_min_fraction": T_MIN_FRACTION,
         "cos_min": COS_MIN,
         "cos_min_c": _c_double(COS_MIN),
-        "meas_index_phi": THETA_SLICE.start,  # the attitude guard reads phi and theta
-        "meas_index_theta": THETA_SLICE.start + 1,
+        "meas_index_phi": sig.PHI,  # the attitude guard reads phi and theta
+        "meas_index_theta": sig.THETA_ANGLE,
         "status": dict(STATUS_CODES),
         "bad_argument": STATUS_BAD_ARGUMENT,
         "n_state": ctrl.n_state,
         "n_meas": N_MEAS,
         "n_ref": REF_SIZE,
-        "n_u": len(COMMAND_NAMES),
+        "n_u": len(sig.COMMAND.names),
         "n_aux": len(ctrl.aux_names),
         "state_names": list(ctrl.state_names),
         "state_macros": _macros(f"{NAME}_STATE_", ctrl.state_names, "state"),
@@ -268,15 +246,15 @@ def describe(design, *, name: str | None = None) -> dict[str, Any]:
         "initial_state_c": [_c_double(v) for v in x0],
         "aux_names": list(ctrl.aux_names),
         "aux_macros": _macros(f"{NAME}_AUX_", ctrl.aux_names, "aux"),
-        "u_names": list(COMMAND_NAMES),
-        "u_macros": _macros(f"{NAME}_U_", COMMAND_NAMES, "command"),
+        "u_names": list(sig.COMMAND.names),
+        "u_macros": _macros(f"{NAME}_U_", sig.COMMAND.names, "command"),
         "meas_fields": [{"name": n, "size": k, "doc": d} for n, k, d in MEAS_FIELDS],
         "ref_fields": [{"name": n, "shape": list(s), "size": int(np.prod(s)), "doc": d} for n, s, d in REF_FIELDS],
         "actuator_limits": None if ctrl.actuator_lower is None else {
             "lower": [float(v) for v in ctrl.actuator_lower],
             "upper": [float(v) for v in ctrl.actuator_upper],
         },
-        "workbench_version": wb_version,
+        "workbench_version": __version__,
         "casadi_version": ca.__version__,
         "files": {
             "header": f"{name}.h",
@@ -335,7 +313,7 @@ def _example_rows(desc: Mapping[str, Any], n: int = 50) -> str:
         t = k * Ts
         meas = np.zeros(desc["n_meas"])
         ref = np.zeros(desc["n_ref"])
-        ref[15:18] = [0.1 * np.sin(t), 0.1 * np.cos(t), -0.1 * np.sin(t)]  # psi_d, psi_d', psi_d''
+        ref[sig.REF_YAW] = [0.1 * np.sin(t), 0.1 * np.cos(t), -0.1 * np.sin(t)]  # psi_d, psi_d', psi_d''
         lines.append(",".join(repr(float(v)) for v in np.concatenate([meas, ref])))
     return "\n".join(lines) + "\n"
 

@@ -9,11 +9,10 @@ from __future__ import annotations
 
 import io
 
-import matplotlib
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from .. import signals as sig
+import numpy as np
 
 __all__ = ["FIGURES", "figure_png"]
 
@@ -34,7 +33,8 @@ def _cut(res, arr, t):
 
 def _timeplot(runs, title, labels, getter, reference=None, ylabel_units=""):
     runs = _runs_with_results(runs)
-    fig, axes = plt.subplots(len(labels), 1, figsize=(9, 2.2 * len(labels)), sharex=True, squeeze=False)
+    fig = Figure(figsize=(9, 2.2 * len(labels)))
+    axes = fig.subplots(len(labels), 1, sharex=True, squeeze=False)
     for i, lab in enumerate(labels):
         ax = axes[i, 0]
         if reference is not None and runs:
@@ -58,7 +58,8 @@ def _timeplot(runs, title, labels, getter, reference=None, ylabel_units=""):
 def fig_wind(runs):
     """Fig. 2: the wind d_wind = d_c + d_r in body x and y (of the first run)."""
     runs = _runs_with_results(runs)
-    fig, ax = plt.subplots(figsize=(9, 3))
+    fig = Figure(figsize=(9, 3))
+    ax = fig.subplots()
     if runs:
         res = runs[0].result
         w = np.asarray(res.wind)
@@ -77,14 +78,15 @@ def fig_wind(runs):
 def fig_trajectory_3d(runs):
     """Fig. 3: 3-D trajectories with the reference (z down, drawn as height -z)."""
     runs = _runs_with_results(runs)
-    fig = plt.figure(figsize=(8, 6))
+    fig = Figure(figsize=(8, 6))
     ax = fig.add_subplot(projection="3d")
     if runs:
         ref = np.asarray(runs[0].result.ref)
-        ax.plot(ref[:, 0], ref[:, 1], -ref[:, 2], "k--", lw=1.2, label="reference")
+        P_d = ref[:, sig.REF_P]
+        ax.plot(P_d[:, 0], P_d[:, 1], -P_d[:, 2], "k--", lw=1.2, label="reference")
     for run in runs:
-        t, x = _cut(run.result, np.asarray(run.result.x), np.asarray(run.result.t))
-        ax.plot(x[:, 0], x[:, 1], -x[:, 2], lw=0.9, label=run.name)
+        t, P = _cut(run.result, np.asarray(run.result.position), np.asarray(run.result.t))
+        ax.plot(P[:, 0], P[:, 1], -P[:, 2], lw=0.9, label=run.name)
     ax.set_xlabel("x north (m)")
     ax.set_ylabel("y east (m)")
     ax.set_zlabel("height -z (m)")
@@ -103,22 +105,23 @@ def _states(idx):
 
 def _ref_position(res):
     ref = np.asarray(res.ref)
-    return np.asarray(res.t)[: len(ref)], ref[:, 0:3]
+    return np.asarray(res.t)[: len(ref)], ref[:, sig.REF_P]
 
 
 def _ref_velocity(res):
     ref = np.asarray(res.ref)
-    return np.asarray(res.t)[: len(ref)], ref[:, 3:6]
+    return np.asarray(res.t)[: len(ref)], ref[:, sig.REF_V]
 
 
 def fig_position(runs):
-    return _timeplot(runs, "Position (cf. Fig. 4)", ["x", "y", "z"], _states([0, 1, 2]), _ref_position, " (m)")
+    return _timeplot(runs, "Position (cf. Fig. 4)", ["x", "y", "z"], _states(sig.P), _ref_position, " (m)")
 
 
 def fig_position_error(runs):
     """||P - P_d|| per design (the integrand of Table 2's RMS index), log scale."""
     runs = _runs_with_results(runs)
-    fig, ax = plt.subplots(figsize=(9, 3.2))
+    fig = Figure(figsize=(9, 3.2))
+    ax = fig.subplots()
     for run in runs:
         res = run.result
         t, err = _cut(res, np.asarray(res.position_error_norm).reshape(-1, 1), np.asarray(res.t))
@@ -133,19 +136,19 @@ def fig_position_error(runs):
 
 
 def fig_velocity(runs):
-    return _timeplot(runs, "Velocity, earth frame (cf. Fig. 5)", ["u", "v", "w"], _states([3, 4, 5]), _ref_velocity, " (m/s)")
+    return _timeplot(runs, "Velocity, earth frame (cf. Fig. 5)", ["u", "v", "w"], _states(sig.V), _ref_velocity, " (m/s)")
 
 
 def fig_angles(runs):
     def get(res):
-        return np.asarray(res.t), np.degrees(np.asarray(res.x)[:, 6:9])
+        return np.asarray(res.t), np.degrees(np.asarray(res.x)[:, sig.THETA])
 
     return _timeplot(runs, "Euler angles (cf. Fig. 6)", ["phi", "theta", "psi"], get, None, " (deg)")
 
 
 def fig_rates(runs):
     def get(res):
-        return np.asarray(res.t), np.degrees(np.asarray(res.x)[:, 9:12])
+        return np.asarray(res.t), np.degrees(np.asarray(res.x)[:, sig.OMEGA])
 
     return _timeplot(runs, "Angular rates (cf. Fig. 7)", ["p", "q", "r"], get, None, " (deg/s)")
 
@@ -172,9 +175,9 @@ FIGURES = (
 
 
 def figure_png(fig) -> bytes:
-    """Render and close a figure; PNG bytes."""
+    """Render a figure (Agg, through :class:`matplotlib.figure.Figure`: no pyplot, no
+    backend switch); PNG bytes."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
-    plt.close(fig)
     return buf.getvalue()
 

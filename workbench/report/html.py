@@ -7,21 +7,16 @@ import csv
 import datetime as _dt
 import math
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 
-import jinja2
 
 from ..errors import ConfigError
+from .environment import ENVIRONMENT, package_version
 from .figures import FIGURES, figure_png
+from .robustness import robustness_context
 
 __all__ = ["Report", "write_study_report"]
 
-_ENV = jinja2.Environment(
-    loader=jinja2.PackageLoader("workbench.report", "templates"),
-    autoescape=jinja2.select_autoescape(["html", "j2"]),
-    undefined=jinja2.StrictUndefined,
-)
 
 
 @dataclass(frozen=True)
@@ -47,13 +42,6 @@ def _fmt(v, digits=4) -> str:
     return str(v)
 
 
-def _version() -> str:
-    try:
-        return metadata.version("workbench")
-    except metadata.PackageNotFoundError:  # pragma: no cover
-        return "unknown"
-
-
 def _flatten(prefix: str, value, rows: list) -> None:
     if isinstance(value, dict):
         for k, v in value.items():
@@ -66,12 +54,6 @@ def _scenario_rows(study) -> list[tuple[str, str]]:
     rows: list = [("study file", study.source), ("airframe", f"{study.airframe.name} ({study.airframe.source})")]
     _flatten("", study.scenario.settings(), rows)
     return rows
-
-
-def _robustness(campaign) -> dict:
-    from .robustness import robustness_context
-
-    return robustness_context(campaign)
 
 
 def write_study_report(study_result, out_dir: str | Path, *, series_every: int = 10, campaign=None) -> Report:
@@ -156,9 +138,9 @@ def write_study_report(study_result, out_dir: str | Path, *, series_every: int =
         png = figure_png(fn(runs))
         figures.append(dict(key=key, caption=caption, data=base64.b64encode(png).decode("ascii")))
 
-    html = _ENV.get_template("study.html.j2").render(
+    html = ENVIRONMENT.get_template("study.html.j2").render(
         title=f"Study {study.name}",
-        version=_version(),
+        version=package_version(),
         generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         scenario=_scenario_rows(study),
         rms_rows=rms_rows,
@@ -172,7 +154,7 @@ def write_study_report(study_result, out_dir: str | Path, *, series_every: int =
         verifications=verifications,
         figures=figures,
         files=["metrics.csv"] + [f"series/{p.name}" for p in series],
-        robustness=None if campaign is None else _robustness(campaign),
+        robustness=None if campaign is None else robustness_context(campaign),
     )
     index = out / "index.html"
     index.write_text(html, encoding="utf-8")

@@ -7,13 +7,10 @@ import datetime as _dt
 import math
 from pathlib import Path
 
-import matplotlib
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from .figures import figure_png  # noqa: E402
-from .html import _ENV, _version  # noqa: E402
+from .environment import ENVIRONMENT, package_version
+from .figures import figure_png
 
 __all__ = ["write_robustness_report", "rms_boxplot"]
 
@@ -22,7 +19,8 @@ def rms_boxplot(campaign):
     """Box plot of the RMS position error per design (runs that did not diverge)."""
     names = list(campaign.designs)
     data = [[r["rms_position_error"] for r in campaign.rows if r["design"] == n and not r["diverged"]] for n in names]
-    fig, ax = plt.subplots(figsize=(9, 4))
+    fig = Figure(figsize=(9, 4))
+    ax = fig.subplots()
     pos = [i + 1 for i, d in enumerate(data) if d]
     if pos:
         ax.boxplot([d for d in data if d], positions=pos, whis=(5, 95), showfliers=True)
@@ -66,8 +64,8 @@ def write_robustness_report(campaign, out_dir=None) -> Path:
     out = Path(out_dir) if out_dir is not None else campaign.directory
     out.mkdir(parents=True, exist_ok=True)
     ctx = robustness_context(campaign)
-    html = _ENV.get_template("robustness.html.j2").render(
-        title=f"Robustness campaign: {campaign.study.name}", version=_version(),
+    html = ENVIRONMENT.get_template("robustness.html.j2").render(
+        title=f"Robustness campaign: {campaign.study.name}", version=package_version(),
         generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
         study=campaign.study.source, **ctx,
     )

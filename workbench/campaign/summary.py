@@ -1,0 +1,104 @@
+"""Statistics of a campaign: per-design medians, quantiles and bootstrap intervals.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..study.loading import Study
+
+__all__ = [
+    "CampaignResult",
+    "DesignSummary",
+    "summarise",
+]
+
+
+# ============================================================================== summary
+@dataclass(frozen=True)
+class DesignSummary:
+    """The RMS distribution and the failures of one design over a campaign."""
+
+    design: str
+    samples: int
+    failures: int
+    failure_ids: tuple[int, ...]
+    percentiles: dict
+    mean: float
+    mean_ci: tuple[float, float]
+    median: float
+    median_ci: tuple[float, float]
+    worst_sample: int | None
+
+    @property
+    def failure_rate(self) -> float:
+        return self.failures / self.samples if self.samples else math.nan
+
+
+def _bootstrap_ci(values: np.ndarray, stat, rng: np.random.Generator, n: int = 2000) -> tuple[float, float]:
+    if values.size == 0:
+        return (math.nan, math.nan)
+    idx = rng.integers(0, values.size, size=(n, values.size))
+    stats = stat(values[idx], axis=1)
+    lo, hi = np.percentile(stats, [2.5, 97.5])
+    return (float(lo), float(hi))
+
+
+def summarise(rows: Iterable[dict], order: Sequence[str], *, seed: int = 0) -> list[DesignSummary]:
+    """Per design: percentiles of the RMS of the runs that did not diverge, the failure
+    rate with the failing sample ids, mean and median with bootstrap 95 % intervals (seeded),
+    and the worst sample (the first failure, else the largest RMS)."""
+    rows = list(rows)
+    out = []
+    for k, name in enumerate(order):
+        mine = sorted((r for r in rows if r["design"] == name), key=lambda r: r["sample"])
+        ok = [r for r in mine if not r["diverged"]]
+        fails = [r["sample"] for r in mine if r["diverged"]]
+        v = np.array([r["rms_position_error"] for r in ok], dtype=float)
+        rng = np.random.default_rng([seed, k])
+        pct = {f"p{q}": (float(np.percentile(v, q)) if v.size else math.nan) for q in (5, 25, 50, 75, 95)}
+        worst = fails[0] if fails else (ok[int(np.argmax(v))]["sample"] if v.size else None)
+        out.append(DesignSummary(
+            design=name, samples=len(mine), failures=len(fails), failure_ids=tuple(fails),
+            percentiles=pct, mean=float(v.mean()) if v.size else math.nan,
+            mean_ci=_bootstrap_ci(v, np.mean, rng), median=pct["p50"],
+            median_ci=_bootstrap_ci(v, np.median, rng), worst_sample=worst,
+        ))
+    return out
+
+
+@dataclass(frozen=True)
+class CampaignResult:
+    """The rows of a campaign (sorted by sample, then design) and their summaries."""
+
+    study: Study
+    seed: int
+    samples: int
+    rows: tuple[dict, ...]
+    directory: Path
+    timing: dict = field(default_factory=dict)
+
+    @property
+    def designs(self) -> tuple[str, ...]:
+        return self.study.design_names
+
+    def summaries(self) -> list[DesignSummary]:
+        return summarise(self.rows, self.designs, seed=self.seed)
+
+    def ranking(self) -> list[DesignSummary]:
+        """Designs ordered by failure rate, then median RMS."""
+        return sorted(self.summaries(), key=lambda s: (s.failure_rate, s.median if math.isfinite(s.median) else math.inf))
+
+    def to_text(self) -> str:
+        lines = [f"campaign: {self.samples} samples x {len(self.designs)} designs, seed {self.seed}",
+                 f"{'rank':<5}{'design':<24}{'median RMS':>11}{'95% CI':>20}{'p95':>9}{'failures':>10}  worst sample"]
+        for i, s in enumerate(self.ranking(), 1):
+            ci = f"[{s.median_ci[0]:.3f}, {s.median_ci[1]:.3f}]"
+            lines.append(f"{i:<5}{s.design:<24}{s.median:11.3f}{ci:>20}{s.percentiles['p95']:9.3f}"
+                         f"{s.failures:>5}/{s.samples:<4}  {s.worst_sample}")
+        return "\n".join(lines)

@@ -1,0 +1,186 @@
+"""Integral sliding-mode control: manifolds, sliding laws, and their discrete-time laws.
+
+Sec. 3.1 of Jiang, Lin & Song (2019), for one error subsystem x' = A x + B u + B_d d:
+
+* control u = u0 + u1 with u0 = K x (Eq. 20);
+* ISM surface s = G [x - x(0) - int_0^t (A + B K) x dt] (Eq. 21, with NOTES.md item 5);
+* manifolds: ``projection`` G = B^T (classic ISM), ``output`` G = C (A + B K)^-1 (Eq. 27),
+  or an explicit matrix;
+* sliding laws: ``second_order`` (Eq. 23) u1 = (GB)^-1 int u1s, u1s = -alpha sign(s' +
+  beta |s|^1/2 sign s), with s' by backward difference (Remark 2); ``boundary_layer``
+  (Sec. 4.1.5) u1 = -rho (GB)^T s / max(||(GB)^T s||, epsilon).
+
+The discrete-time laws here are CasADi expressions over SX: the controller (controllers.py)
+composes them with the linearization into one Function.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..errors import DesignError
+from .laws import ErrorLaw
+from .error_systems import ErrorSystem
+
+__all__ = [
+    "BoundaryLayerLaw",
+    "IsmLaw",
+    "MAX_COND_GB",
+    "SecondOrderLaw",
+    "SlidingLaw",
+    "check_gb",
+    "output_manifold",
+    "projection_manifold",
+    "theorem2_residual",
+]
+
+
+#: GB with a larger 2-norm condition number is treated as singular.
+MAX_COND_GB = 1e10
+
+
+def projection_manifold(sys: ErrorSystem) -> np.ndarray:
+    """G = B^T: classic ISM by projection (Sec. 4.1.2)."""
+    return sys.B.T.copy()
+
+
+def output_manifold(sys: ErrorSystem, K: np.ndarray) -> np.ndarray:
+    """G = C (A + B K)^-1, Eq. (27). Raises DesignError when A + B K is singular."""
+    Acl = sys.A + sys.B @ K
+    cond = np.linalg.cond(Acl)
+    if not np.isfinite(cond) or cond > 1e14:
+        raise DesignError(
+            f"{sys.name}: A + B K is singular (condition number {cond:.3g}); "
+            "the output manifold G = C (A + B K)^-1 of Eq. (27) needs an invertible A + B K"
+        )
+    return sys.C @ np.linalg.inv(Acl)
+
+
+def check_gb(G: np.ndarray, sys: ErrorSystem, label: str = "G") -> tuple[float, float]:
+    """det and 2-norm condition number of G B; DesignError when G B is singular (Eq. 21)."""
+    G = np.asarray(G, dtype=float)
+    if G.shape != (sys.m, sys.n):
+        raise DesignError(f"{label} of {sys.name} must be {sys.m}x{sys.n}, found {G.shape[0]}x{G.shape[1]}")
+    GB = G @ sys.B
+    det = float(np.linalg.det(GB))
+    cond = float(np.linalg.cond(GB))
+    if not np.isfinite(cond) or cond > MAX_COND_GB:
+        raise DesignError(
+            f"{sys.name}: G B is singular (condition number {cond:.3g}, det {det:.3g}) for "
+            f"{label} = {np.array2string(G, precision=4, max_line_width=200)}; the ISM of "
+            "Eq. (21) needs an invertible G B"
+        )
+    return det, cond
+
+
+def theorem2_residual(sys: ErrorSystem, K: np.ndarray, G: np.ndarray, norm: int | str = 2) -> float:
+    """Steady output residual of Theorem 2: ||C (A+BK)^-1 [-B (GB)^-1 G B_d + B_d]||.
+
+    ``norm`` is passed to :func:`numpy.linalg.norm`: 2 (default) is the worst-direction
+    gain from a constant disturbance to the steady output; ``"fro"`` the Frobenius norm
+    (the value NOTES.md quotes, ~0.65 for G = B^T with the PP gain, sqrt(3) x 679/1800).
+    Zero (to rounding) for the output manifold of Eq. (27).
+    """
+    Acl = sys.A + sys.B @ K
+    GB = G @ sys.B
+    M = -sys.B @ np.linalg.solve(GB, G @ sys.Bd) + sys.Bd
+    return float(np.linalg.norm(sys.C @ np.linalg.solve(Acl, M), norm))
+
+
+# --------------------------------------------------------------------- sliding laws
+@dataclass(frozen=True)
+class SecondOrderLaw:
+    """Eq. (23): u1 = (GB)^-1 int u1s dt, u1s = -alpha sign(s' + beta |s|^1/2 sign(s)).
+
+    ``alpha`` and ``beta`` hold one value per sliding variable (diagonal gains).
+    """
+
+    alpha: tuple[float, ...]
+    beta: tuple[float, ...]
+    kind: str = "second_order"
+
+    def reachability_margin(self, G: np.ndarray, Bd: np.ndarray, Cd: float) -> np.ndarray:
+        """Theorem 1: alpha_i - ||(G B_d)_i|| C_d - beta_i^2 / 2, per sliding variable."""
+        GBd = G @ Bd
+        rows = np.linalg.norm(GBd, axis=1)
+        return np.asarray(self.alpha) - rows * Cd - np.asarray(self.beta) ** 2 / 2
+
+
+@dataclass(frozen=True)
+class BoundaryLayerLaw:
+    """Sec. 4.1.5: u1 = -rho (GB)^T s / ||(GB)^T s|| outside, -rho (GB)^T s / eps inside."""
+
+    rho: float
+    epsilon: float
+    kind: str = "boundary_layer"
+
+    def discrete_loop_gain(self, GB: np.ndarray, Ts: float) -> float:
+        """Inside the layer s' = -(rho/eps) GB (GB)^T s; its forward-Euler map at Ts is
+        stable iff this gain, rho Ts / eps * lambda_max(GB GB^T), is below 2."""
+        lam = float(np.max(np.linalg.eigvalsh(GB @ GB.T)))
+        return self.rho * Ts / self.epsilon * lam
+
+
+SlidingLaw = SecondOrderLaw | BoundaryLayerLaw
+
+
+@dataclass(frozen=True)
+class IsmLaw(ErrorLaw):
+    """Eqs. (20)-(23) in discrete time at sample time Ts.
+
+    State: ``sigma`` (the integral part of Eq. 21, so that s = G e - sigma), and for the
+    second-order law ``w`` (the integral of u1s) and ``s_prev`` (for s' by backward
+    difference, Remark 2). On the first sample (``first`` = 1) sigma is set to G e, so
+    s(0) = 0 as Eq. (21) requires, and s' = 0.
+    """
+
+    system: ErrorSystem
+    K: np.ndarray
+    G: np.ndarray
+    law: SlidingLaw
+    prefix: str = ""
+
+    @property
+    def n_sliding(self) -> int:  # type: ignore[override]
+        return self.G.shape[0]
+
+    @property
+    def state_names(self) -> tuple[str, ...]:  # type: ignore[override]
+        m = self.n_sliding
+        names = [f"{self.prefix}sigma[{i}]" for i in range(m)]
+        if isinstance(self.law, SecondOrderLaw):
+            names += [f"{self.prefix}w[{i}]" for i in range(m)]
+            names += [f"{self.prefix}s_prev[{i}]" for i in range(m)]
+        return tuple(names)
+
+    def expressions(self, state, e, first, Ts):
+        m = self.n_sliding
+        sys = self.system
+        G = ca.DM(self.G)
+        GB = self.G @ sys.B
+        Acl = ca.DM(sys.A + sys.B @ self.K)
+        sigma = ca.if_else(first, G @ e, state[0:m])
+        s = G @ e - sigma
+        u0 = ca.DM(self.K) @ e
+        if isinstance(self.law, SecondOrderLaw):
+            w, s_prev = state[m : 2 * m], state[2 * m : 3 * m]
+            s_dot = ca.if_else(first, ca.DM.zeros(m), (s - s_prev) / Ts)
+            alpha = ca.DM(self.law.alpha)
+            beta = ca.DM(self.law.beta)
+            u1s = -alpha * ca.sign(s_dot + beta * ca.sqrt(ca.fabs(s)) * ca.sign(s))
+            w_next = w + Ts * u1s
+            u1 = ca.DM(np.linalg.inv(GB)) @ w_next
+            extra = [w_next, s]
+        else:
+            q = ca.DM(GB.T) @ s
+            u1 = -self.law.rho * q / ca.fmax(ca.norm_2(q), self.law.epsilon)
+            extra = []
+        # forward Euler on purpose: in steady state it forces G (A + BK) e = 0, i.e. C e = 0
+        # with G of Eq. (27) (Theorem 2). The ZOH-exact integral G (Phi + Gamma K - I) e
+        # keeps s exactly constant without disturbance but moves the steady output off zero
+        # (measured: 4e-3 m under the test's constant disturbance).
+        sigma_next = sigma + Ts * (G @ Acl @ e)
+        return u0 + u1, ca.vertcat(sigma_next, *extra), s

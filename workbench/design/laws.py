@@ -1,0 +1,51 @@
+"""The interface of every discrete-time law in error coordinates, and the nominal law u = K e.
+
+:class:`ErrorLaw` is what the controller (:mod:`workbench.design.controller`) composes with the
+linearization: the nominal gain alone (:class:`NominalLaw`, Sec. 4.1.1), the integral sliding-mode
+laws (:mod:`workbench.design.ism`) and the backstepping observer law (:mod:`workbench.design.bsdo`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .error_systems import ErrorSystem
+
+__all__ = [
+    "ErrorLaw",
+    "NominalLaw",
+]
+
+
+# --------------------------------------------------------------------- error-space laws
+class ErrorLaw:
+    """A discrete-time law in error coordinates: (state, e, first) -> (nu, state+, s).
+
+    ``nu`` is what the law adds to ``-f``: the subsystem's input is u = -f + nu, so on the
+    linear error system (29)-(30) the closed loop is e' = A e + B nu + B_d d.
+    """
+
+    state_names: tuple[str, ...] = ()
+    n_sliding: int = 0
+
+    def expressions(self, state, e, first, Ts):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(len(self.state_names))
+
+
+@dataclass(frozen=True)
+class NominalLaw(ErrorLaw):
+    """u0 = K e alone (Sec. 4.1.1 pole placement, or any nominal gain)."""
+
+    system: ErrorSystem
+    K: np.ndarray
+    state_names: tuple[str, ...] = ()
+    n_sliding: int = 0
+
+    def expressions(self, state, e, first, Ts):
+        return ca.DM(self.K) @ e, state, ca.SX(0, 1)

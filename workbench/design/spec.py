@@ -1,0 +1,202 @@
+"""The design file's schema (pydantic).
+
+A design file (``designs/**.yaml``) names an airframe, a sample time, and for each error
+subsystem (position, Eq. 29; yaw, Eq. 30) either
+
+* a ``nominal`` gain synthesis (``pole_placement``, ``lqr``, ``hinf`` or an explicit
+  ``gain``) with an optional ``ism`` (manifold ``projection`` | ``output`` | a matrix, and a
+  sliding law ``second_order`` (Eq. 23) or ``boundary_layer`` (Sec. 4.1.5)), or
+* ``backstepping`` gains, with the disturbance ``observer`` of Sec. 4.1.6 (BSDO).
+
+Per-axis numbers (poles, weights, gains of length r, the chain length) are applied to
+every axis of the chain (the position system is three identical axes, Eq. 29).
+"""
+
+from __future__ import annotations
+
+from os import PathLike
+from typing import Annotated, Any, Literal
+
+from pydantic import BeforeValidator, Field, field_validator, model_validator
+from pydantic_core import PydanticCustomError
+
+from ..config import c_identifier_problem, Frozen, PositiveReal, Real, found, read_yaml_file, validate
+
+__all__ = [
+    "BacksteppingSpec",
+    "BoundaryLayerSpec",
+    "ChannelSpec",
+    "DesignSpec",
+    "GainSpec",
+    "HinfSpec",
+    "IsmSpec",
+    "LqrSpec",
+    "MANIFOLDS",
+    "MatrixManifold",
+    "NOMINAL_METHODS",
+    "NominalSpec",
+    "ObserverSpec",
+    "PolePlacementSpec",
+    "SLIDING_LAWS",
+    "SecondOrderSpec",
+    "SlidingLawSpec",
+    "Vector",
+    "load_spec",
+]
+
+
+NOMINAL_METHODS = ("pole_placement", "lqr", "hinf", "gain")
+
+
+MANIFOLDS = ("projection", "output", "matrix")
+
+
+SLIDING_LAWS = ("second_order", "boundary_layer")
+
+
+Vector = list[Real]
+
+
+# ----------------------------------------------------------------------------- schema
+class PolePlacementSpec(Frozen):
+    """Pole placement (Sec. 4.1.1): closed-loop poles per axis (length r) or all n."""
+
+    method: Literal["pole_placement"]
+    poles: Vector = Field(description="desired closed-loop poles, 1/s")
+
+
+class LqrSpec(Frozen):
+    """LQR: min int e' Q e + u' R u; Q diagonal per chain level (length r) or n x n."""
+
+    method: Literal["lqr"]
+    Q: Vector | list[Vector] = Field(description="state weight: r diagonal entries per axis, or n x n")
+    R: Real | list[Vector] = Field(default=1.0, description="input weight: scalar or m x m")
+    solver: Literal["riccati", "lmi"] = "riccati"
+
+
+class HinfSpec(Frozen):
+    """H-infinity state feedback by LMI (Sec. 4.1.4; NOTES.md): z = [Q e; sqrt(R) u]."""
+
+    method: Literal["hinf"]
+    Q: Vector = Field(description="output weight on e, r diagonal entries per axis (state weight Q^2)")
+    R: PositiveReal = Field(default=1.0, description="input weight (z contains sqrt(R) u)")
+    gamma: PositiveReal | Literal["min"] = Field(description="fixed gamma, or 'min' for minimum gamma")
+    disturbance: Literal["unmatched", "all"] = Field(
+        default="unmatched", description="which columns of B_d the disturbance w enters"
+    )
+
+
+class GainSpec(Frozen):
+    """An explicit gain u = K e: one row of r entries per axis, or the full m x n matrix."""
+
+    method: Literal["gain"]
+    K: Vector | list[Vector]
+
+
+NominalSpec = Annotated[PolePlacementSpec | LqrSpec | HinfSpec | GainSpec, Field(discriminator="method")]
+
+
+class SecondOrderSpec(Frozen):
+    """Eq. (23): alpha, beta > 0 (one value, or one per sliding variable)."""
+
+    type: Literal["second_order"]
+    alpha: PositiveReal | list[PositiveReal]
+    beta: PositiveReal | list[PositiveReal]
+
+
+class BoundaryLayerSpec(Frozen):
+    """Sec. 4.1.5: rho > 0, epsilon > 0."""
+
+    type: Literal["boundary_layer"]
+    rho: PositiveReal
+    epsilon: PositiveReal
+
+
+SlidingLawSpec = Annotated[SecondOrderSpec | BoundaryLayerSpec, Field(discriminator="type")]
+
+
+class MatrixManifold(Frozen):
+    matrix: list[Vector] = Field(description="explicit G, m x n")
+
+
+def _manifold(value: Any) -> Any:
+    if value in ("projection", "output") or (isinstance(value, dict) and set(value) == {"matrix"}):
+        return value
+    raise PydanticCustomError(
+        "not_manifold",
+        "expected one of 'projection' (G = B^T), 'output' (G = C (A+BK)^-1, Eq. 27) or "
+        "a mapping with key matrix, found {found}",
+        {"found": found(value)},
+    )
+
+
+class IsmSpec(Frozen):
+    """Integral sliding mode on top of the nominal gain (Eqs. 20-23, 27)."""
+
+    manifold: Annotated[Literal["projection", "output"] | MatrixManifold, BeforeValidator(_manifold)] = Field(
+        description="projection (G = B^T), output (G = C (A+BK)^-1, Eq. 27), or {matrix: G}"
+    )
+    law: SlidingLawSpec
+    disturbance_rate_bound: Real = Field(
+        default=0.0, ge=0.0, description="C_d of Assumption 3 (bound on ||d'||) for Theorem 1"
+    )
+
+
+class BacksteppingSpec(Frozen):
+    """Backstepping gains k_1..k_r (Sec. 4.1.6)."""
+
+    gains: list[PositiveReal]
+
+
+class ChannelSpec(Frozen):
+    """One error subsystem: a nominal gain (optionally with ISM), or backstepping."""
+
+    nominal: NominalSpec | None = None
+    ism: IsmSpec | None = None
+    backstepping: BacksteppingSpec | None = None
+
+    @model_validator(mode="after")
+    def _one_kind(self):
+        if self.backstepping is not None and (self.nominal is not None or self.ism is not None):
+            raise ValueError("expected either backstepping or nominal (with optional ism), found both")
+        if self.backstepping is None and self.nominal is None:
+            raise ValueError("expected a 'nominal' gain or 'backstepping', found neither")
+        return self
+
+
+class ObserverSpec(Frozen):
+    """Disturbance observers of BSDO: Delta_hat = k_f / (s + k_f) (...) (Sec. 4.1.6)."""
+
+    k_f: PositiveReal
+
+
+class DesignSpec(Frozen):
+    """A controller design file."""
+
+    name: str = Field(description="identifier [A-Za-z_][A-Za-z0-9_]* (used as C prefix)")
+    description: str | None = None
+    airframe: str = Field(description="airframe YAML, relative to this file")
+    sample_time: PositiveReal = Field(description="controller sample time Ts, s")
+    position: ChannelSpec
+    yaw: ChannelSpec
+    observer: ObserverSpec | None = None
+
+    @field_validator("name")
+    @classmethod
+    def _identifier(cls, v: str) -> str:
+        if c_identifier_problem(v) is not None:  # the C prefix rule of the code generator
+            raise ValueError(f"expected a C identifier [A-Za-z][A-Za-z0-9_]* that is not a keyword (the design's "
+                             f"name prefixes its C symbols), found {v!r}")
+        return v
+
+    @model_validator(mode="after")
+    def _observer_when_backstepping(self):
+        uses = self.position.backstepping is not None or self.yaw.backstepping is not None
+        if uses and self.observer is None:
+            raise ValueError("backstepping needs an 'observer' section with k_f (Sec. 4.1.6)")
+        return self
+
+
+def load_spec(path: str | PathLike[str]) -> DesignSpec:
+    """Read and validate a design file (no synthesis)."""
+    return validate(DesignSpec, read_yaml_file(path, "design"), str(path))

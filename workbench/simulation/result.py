@@ -1,0 +1,259 @@
+"""One closed-loop run as a result object, and its CSV and MAT exports.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import numbers
+from dataclasses import dataclass, field
+from os import PathLike
+
+import numpy as np
+
+from .. import signals as sig
+from ..config import check_int
+
+__all__ = [
+    "REF_NAMES",
+    "SimResult",
+]
+
+
+#: Column names of the reference vector ``ref`` (18), :mod:`workbench.linearization`.
+REF_NAMES: tuple[str, ...] = sig.REFERENCE.names
+
+
+# =============================================================================== result
+@dataclass(frozen=True, eq=False)
+class SimResult:
+    """One closed-loop run, sampled at the controller's sample times.
+
+    Attributes
+    ----------
+    design : str
+        Design name.
+    t : ndarray (N+1,)
+        Sample times ``t_k = k Ts``.
+    x : ndarray (N+1, nx)
+        Plant state at the samples (:attr:`state_names`; 14 with flapping).
+    u : ndarray (N, 4)
+        Command ``u_c = [col, lon, lat, ped]`` held over ``[t_k, t_k+1)``.
+    ref : ndarray (N+1, 18)
+        Reference vector at the samples (:data:`REF_NAMES`).
+    aux : ndarray (N, n_aux)
+        The controller's ``aux`` output (:attr:`aux_names`: e_P, e_psi, s, u_P, u_psi).
+    wind : ndarray (N, 2)
+        ``d_wind`` held over each period, m/s (body x_b, y_b).
+    status : ndarray (N,) int
+        Controller status; ``-1`` after the divergence sample.
+    health : ndarray (N,) int
+        Simulator verdict per sample (:data:`HEALTH_CODES`), as computed in the step.
+    diverged : bool
+    divergence_time : float or None
+        ``t_k`` of the first unhealthy sample.
+    divergence_index : int or None
+        Its index ``k`` (``x[k]`` is kept; ``x[k+1:]`` and ``u[k:]`` are NaN).
+    divergence_reason : str or None
+    settings : dict
+        Scenario settings plus the resolved sample time, number of steps, plant step,
+        backend.
+    controller_state : ndarray (N+1, n_c) or None
+        The controller's internal state at the samples (:attr:`controller_state_names`).
+    actuator_lower, actuator_upper : ndarray (4,) or None
+        The airframe's command limits, if it has any.
+    timing : dict
+        Seconds: ``prepare`` (reference and wind samples, initial state), ``build``
+        (building / compiling / loading the Function; ~0 when already built), ``run`` (the
+        rollout alone), ``assemble`` (divergence detection, packing this result).
+    """
+
+    design: str
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    ref: np.ndarray
+    aux: np.ndarray
+    aux_names: tuple[str, ...]
+    wind: np.ndarray
+    status: np.ndarray
+    health: np.ndarray
+    diverged: bool
+    divergence_time: float | None
+    divergence_index: int | None
+    divergence_reason: str | None
+    settings: dict
+    state_names: tuple[str, ...]
+    controller_state: np.ndarray | None = None
+    controller_state_names: tuple[str, ...] = ()
+    actuator_lower: np.ndarray | None = None
+    actuator_upper: np.ndarray | None = None
+    timing: dict = field(default_factory=dict)
+
+    command_names = sig.COMMAND.names
+
+    # ------------------------------------------------------------------ conveniences
+    @property
+    def n_steps(self) -> int:
+        """Number of controller samples N."""
+        return int(self.u.shape[0])
+
+    @property
+    def sample_time(self) -> float:
+        return float(self.settings["sample_time"])
+
+    @property
+    def valid_samples(self) -> int:
+        """Number of leading samples of ``x`` before the divergence (N+1 if none)."""
+        return self.t.size if self.divergence_index is None else int(self.divergence_index)
+
+    @property
+    def position(self) -> np.ndarray:
+        """P (N+1, 3), m, NED."""
+        return self.x[:, sig.P]
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """V (N+1, 3), m/s, earth frame."""
+        return self.x[:, sig.V]
+
+    @property
+    def attitude(self) -> np.ndarray:
+        """Theta = [phi, theta, psi] (N+1, 3), rad."""
+        return self.x[:, sig.THETA]
+
+    @property
+    def rates(self) -> np.ndarray:
+        """omega = [p, q, r] (N+1, 3), rad/s."""
+        return self.x[:, sig.OMEGA]
+
+    @property
+    def reference_position(self) -> np.ndarray:
+        """P_d (N+1, 3)."""
+        return self.ref[:, sig.REF_P]
+
+    @property
+    def position_error(self) -> np.ndarray:
+        """P - P_d (N+1, 3), m (e_P1 of Eq. 12)."""
+        return self.x[:, sig.P] - self.ref[:, sig.REF_P]
+
+    @property
+    def position_error_norm(self) -> np.ndarray:
+        """||P - P_d|| (N+1,), m."""
+        return np.linalg.norm(self.position_error, axis=1)
+
+    @property
+    def yaw_error(self) -> np.ndarray:
+        """psi - psi_d wrapped to [-pi, pi) (N+1,), rad (e_psi1 of Eq. 16)."""
+        e = self.x[:, sig.PSI] - self.ref[:, sig.REF_PSI]
+        return (e + np.pi) % (2.0 * np.pi) - np.pi
+
+    # ------------------------------------------------------------------ export
+    def _columns(self) -> tuple[list[str], np.ndarray]:
+        n1 = self.t.size
+
+        def pad(a):
+            a = np.asarray(a, dtype=float)
+            a = a.reshape(a.shape[0], -1)
+            out = np.full((n1, a.shape[1]), np.nan)
+            out[: a.shape[0]] = a
+            return out
+
+        names = ["t", *self.state_names, *REF_NAMES, *(f"u_{c}" for c in sig.COMMAND.names),
+                 *self.aux_names, *sig.WIND.names, "status", "health"]
+        blocks = [self.t.reshape(-1, 1), self.x, self.ref, pad(self.u), pad(self.aux), pad(self.wind),
+                  pad(self.status), pad(self.health)]
+        if self.controller_state is not None:
+            names += [f"ctrl_{n}" for n in self.controller_state_names]
+            blocks.append(self.controller_state)
+        return names, np.hstack(blocks)
+
+    def metadata(self) -> dict:
+        """Design, divergence and settings, as plain data."""
+        return {
+            "design": self.design,
+            "diverged": self.diverged,
+            "divergence_time": self.divergence_time,
+            "divergence_reason": self.divergence_reason,
+            "settings": self.settings,
+            "timing": self.timing,
+        }
+
+    def to_csv(self, path: str | PathLike[str], *, every: int = 1) -> None:
+        """Write one row per sample time (N+1 rows), or every ``every``-th sample.
+
+        The first line is ``# `` followed by :meth:`metadata` as JSON; the second is the
+        header. Per-step columns (u, aux, wind, status, health) are empty (NaN) in the last
+        row. Read back with e.g. ``pandas.read_csv(path, comment="#")``.
+        """
+        names, data = self._columns()
+        data = data[:: _every(every)]
+        with open(path, "w", newline="") as fh:
+            fh.write("# " + json.dumps(self.metadata(), default=_json_default) + "\n")
+            writer = csv.writer(fh)
+            writer.writerow(names)
+            np.savetxt(fh, data, delimiter=",", fmt="%.17g")
+
+    def to_mat(self, path: str | PathLike[str], *, every: int = 1) -> None:
+        """Write a MATLAB ``.mat`` file (:func:`scipy.io.savemat`, compressed), with every
+        ``every``-th sample (per-step arrays are taken at the same steps).
+
+        Variables: ``t`` (column), ``x``, ``u``, ``ref``, ``aux``, ``wind``, ``status``,
+        ``health``, ``controller_state`` (one row per sample), the name lists
+        (``state_names``, ``ref_names``, ``command_names``, ``aux_names``,
+        ``controller_state_names``, cell arrays), ``design``, ``diverged``,
+        ``divergence_time`` (NaN if none), ``divergence_reason`` and ``settings`` (struct).
+        """
+        from scipy.io import savemat
+
+        cell = lambda names: np.array(list(names), dtype=object)
+        k = _every(every)
+        data = {
+            "design": self.design,
+            "t": self.t[::k].reshape(-1, 1),
+            "x": self.x[::k],
+            "u": self.u[::k],
+            "ref": self.ref[::k],
+            "aux": self.aux[::k],
+            "wind": self.wind[::k],
+            "status": self.status[::k].astype(float).reshape(-1, 1),
+            "health": self.health[::k].astype(float).reshape(-1, 1),
+            "state_names": cell(self.state_names),
+            "ref_names": cell(REF_NAMES),
+            "command_names": cell(sig.COMMAND.names),
+            "aux_names": cell(self.aux_names),
+            "diverged": bool(self.diverged),
+            "divergence_time": math.nan if self.divergence_time is None else self.divergence_time,
+            "divergence_reason": self.divergence_reason or "",
+            "settings": _matlab(self.settings),
+        }
+        if self.controller_state is not None:
+            data["controller_state"] = self.controller_state[::k]
+            data["controller_state_names"] = cell(self.controller_state_names)
+        savemat(str(path), data, oned_as="column", do_compression=True)
+
+
+def _every(every: int) -> int:
+    return check_int(every, "every", 1)
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    return str(o)
+
+
+def _matlab(value):
+    """Plain data -> something savemat accepts (None -> empty, nested dicts -> structs)."""
+    if value is None:
+        return np.zeros((0, 0))
+    if isinstance(value, dict):
+        return {str(k): _matlab(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        if all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in value):
+            return np.asarray(value, dtype=float)
+        return np.array([_matlab(v) for v in value], dtype=object)
+    return value

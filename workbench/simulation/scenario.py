@@ -1,0 +1,173 @@
+"""What is simulated: reference, lumped disturbance, wind, horizon and plant settings.
+
+:class:`Scenario` is a value object; :func:`whole_samples` is the one rule that a horizon is a
+whole number of controller samples.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..config import check_int, check_real
+from ..errors import ConfigError, SimulationError
+from ..model.airframe import Airframe
+from .disturbances import UNCERTAINTIES, LumpedDisturbance, WindModel, delta_matrix
+
+__all__ = [
+    "Scenario",
+    "whole_samples",
+]
+
+
+
+
+# =============================================================================== scenario
+def whole_samples(duration: float, sample_time: float) -> int | None:
+    """``duration / sample_time`` when it is a whole number >= 1 (to 1e-9), else None."""
+    n = round(duration / sample_time)
+    if n < 1 or abs(n * sample_time - duration) > 1e-9 * max(1.0, duration):
+        return None
+    return int(n)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """What is simulated: reference, disturbances, wind, horizon and plant settings.
+
+    Parameters
+    ----------
+    reference : Reference
+        A :mod:`workbench.references` trajectory (``.function()``: t -> ref (18)); default
+        Eq. (39), :func:`~workbench.references.figure_eight`.
+    duration : float
+        Final time, s (default 30 s: take-off plus one 23 s figure-8; NOTES.md). Must be a
+        whole number of sample times.
+    sample_time : float or None
+        Controller sample time Ts, s. ``None`` (default): the design's own. Otherwise it
+        must equal the design's (the law's discrete-time gains are built for it): a
+        mismatch is a :class:`~workbench.errors.SimulationError`, never a silent resample.
+    substeps : int
+        RK4 steps per controller sample (plant step ``h = Ts / substeps``), default 1.
+    flapping : bool
+        Include the flapping / servo lag of Eq. (38) in the plant (default True).
+    uncertainty : {"paper", "random", "none"} or 6x9 array
+        ``Delta`` of Eq. (37): the printed matrix, a random one (entries uniform on
+        (-0.5, 0.5), seeded by ``uncertainty_seed``), zero, or an explicit matrix.
+        ``B_wind`` is the paper's in every case: ``"none"`` means no model error (Delta = 0),
+        as it does in a campaign; for no wind, give a ``WindModel`` with zero mean and
+        ``sigma = 0``.
+    uncertainty_seed : int
+        Seed of the ``"random"`` Delta.
+    wind : WindModel
+        The wind of Sec. 4 (default: mean (5, 5) m/s, tau_c = 3.2 s, sigma = 20 ft/s,
+        rho = 1/2, exact discretisation).
+    seed : int
+        Seed of the wind samples (stated in every result).
+    divergence_bound : float
+        Position error, m, above which the run is declared diverged (default 100 m).
+    """
+
+    reference: Any = None
+    duration: float = 30.0
+    sample_time: float | None = None
+    substeps: int = 1
+    flapping: bool = True
+    uncertainty: Any = "paper"
+    uncertainty_seed: int = 0
+    wind: WindModel = field(default_factory=WindModel)
+    seed: int = 0
+    divergence_bound: float = 100.0
+
+    def __post_init__(self):
+        if self.reference is None:
+            from .references import figure_eight
+
+            object.__setattr__(self, "reference", figure_eight())
+        if not callable(getattr(self.reference, "function", None)):
+            raise ConfigError(
+                f"reference: expected a workbench.references trajectory with .function(), "
+                f"found {type(self.reference).__name__}"
+            )
+        object.__setattr__(self, "duration", check_real(self.duration, "duration", positive=True))
+        if self.sample_time is not None:
+            object.__setattr__(self, "sample_time", check_real(self.sample_time, "sample_time", positive=True))
+        object.__setattr__(self, "substeps", check_int(self.substeps, "substeps", 1))
+        if not isinstance(self.flapping, bool):
+            raise ConfigError(f"flapping: expected true or false, found {self.flapping!r}")
+        unc = self.uncertainty
+        if isinstance(unc, str):
+            if unc not in UNCERTAINTIES:
+                raise ConfigError(
+                    f"uncertainty: expected one of {', '.join(UNCERTAINTIES)} or a 6x9 matrix, "
+                    f"found {unc!r}"
+                )
+        else:
+            arr = np.asarray(unc, dtype=float)
+            if arr.shape != (6, 9) or not np.all(np.isfinite(arr)):
+                raise ConfigError(f"uncertainty: expected a finite 6x9 matrix, found shape {arr.shape}")
+            object.__setattr__(self, "uncertainty", tuple(tuple(float(v) for v in row) for row in arr))
+        object.__setattr__(self, "uncertainty_seed", check_int(self.uncertainty_seed, "uncertainty_seed", 0))
+        if not isinstance(self.wind, WindModel):
+            raise ConfigError(f"wind: expected a WindModel, found {type(self.wind).__name__}")
+        object.__setattr__(self, "seed", check_int(self.seed, "seed", 0))
+        object.__setattr__(self, "divergence_bound", check_real(self.divergence_bound, "divergence_bound", positive=True))
+
+    # ------------------------------------------------------------------ helpers
+    def lumped(self, airframe: Airframe) -> LumpedDisturbance:
+        """The lumped disturbance of Eq. (37) for ``airframe``."""
+        if isinstance(self.uncertainty, str):
+            return LumpedDisturbance.with_delta(airframe, delta_matrix(self.uncertainty, self.uncertainty_seed))
+        return LumpedDisturbance.with_delta(airframe, np.asarray(self.uncertainty))
+
+    def resolve_sample_time(self, design_sample_time: float) -> float:
+        """The sample time to use with a design of sample time ``design_sample_time``.
+
+        Raises
+        ------
+        SimulationError
+            If this scenario fixes a different sample time.
+        """
+        Ts = float(design_sample_time)
+        if self.sample_time is not None and not math.isclose(self.sample_time, Ts, rel_tol=1e-12):
+            raise SimulationError(
+                f"the scenario's sample time {self.sample_time:g} s differs from the design's "
+                f"{Ts:g} s; the design's discrete-time law is built for its own Ts"
+            )
+        return Ts
+
+    def n_steps(self, sample_time: float) -> int:
+        """Number of controller samples ``N = duration / Ts`` (must be a whole number)."""
+        n = whole_samples(self.duration, sample_time)
+        if n is None:
+            raise SimulationError(
+                f"duration {self.duration:g} s is not a whole number of sample times "
+                f"Ts = {sample_time:g} s"
+            )
+        return n
+
+    def settings(self) -> dict:
+        """The scenario as plain data (stated with every result)."""
+        ref = self.reference
+        ref_info = ref.summary() if callable(getattr(ref, "summary", None)) else {"name": getattr(ref, "name", "?")}
+        unc = self.uncertainty if isinstance(self.uncertainty, str) else "matrix"
+        out = {
+            "duration": self.duration,
+            "sample_time": self.sample_time,
+            "substeps": self.substeps,
+            "integrator": "rk4",
+            "flapping": self.flapping,
+            "uncertainty": unc,
+            "uncertainty_seed": self.uncertainty_seed if unc == "random" else None,
+            "wind": self.wind.settings() | {"held": "zero-order hold over each controller period"},
+            "seed": self.seed,
+            "divergence_bound": self.divergence_bound,
+            "reference": ref_info,
+            "initial_state": "hover trim at the origin (T_m = m g, T_m' = 0)",
+        }
+        if unc == "matrix":
+            out["uncertainty_matrix"] = [list(r) for r in self.uncertainty]
+        return out

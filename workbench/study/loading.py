@@ -1,0 +1,202 @@
+"""Loading a study: the file's checks across files (design sample times, paths), and the Study.
+
+Sample time: ``scenario.sample_time`` is checked against every design's ``sample_time``
+when the study is loaded; they must be equal (the design's discrete-time law is built for
+its own Ts, and the scenario never resamples a design). Leave ``sample_time`` out (null)
+to run every design at its own Ts. ``duration`` must be a whole number of sample times.
+
+:func:`load_study` validates everything that can be checked without synthesis (every
+failure is a :class:`~workbench.errors.ConfigError` naming the study file and the key);
+:func:`run_study` builds, verifies and simulates each design and never stops at a failing
+design: a design that does not build or a run that diverges is reported in its entry.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from os import PathLike
+from pathlib import Path
+
+from ..config import read_yaml_file, validate
+from ..design.spec import load_spec
+from ..errors import ConfigError
+from ..model.airframe import Airframe, load_airframe
+from ..simulation.disturbances import WindModel
+from ..simulation.scenario import Scenario, whole_samples
+from .spec import FigureEightSpec, HoverSpec, StepSpec, StudySpec
+
+__all__ = [
+    "Study",
+    "load_study",
+    "study_from_spec",
+]
+
+
+# ----------------------------------------------------------------------------- study
+@dataclass(frozen=True, eq=False)
+class Study:
+    """A validated study, ready to run.
+
+    Attributes
+    ----------
+    spec : StudySpec
+    source : str
+        The study file (for messages).
+    airframe : Airframe
+    design_paths : tuple of Path
+    design_names : tuple of str
+        The ``name`` of each design file (read without synthesis).
+    scenario : Scenario
+    published : dict
+        Design name -> published RMS position error (m).
+    """
+
+    spec: StudySpec
+    source: str
+    airframe: Airframe
+    design_paths: tuple[Path, ...]
+    design_names: tuple[str, ...]
+    scenario: Scenario
+    published: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def window_start(self) -> float | None:
+        """The metrics' window start; None lets :func:`workbench.metrics.compute_metrics` choose."""
+        return self.spec.metrics.window_start
+
+
+def _reference(spec, source: str):
+    from ..simulation import references as R
+
+    key = "scenario.reference"
+    try:
+        if isinstance(spec, FigureEightSpec):
+            return R.figure_eight(
+                switch_time=spec.switch_time, period=spec.period, x_amp=spec.x_amp, y_amp=spec.y_amp,
+                climb=spec.climb, climb_rate=spec.climb_rate, smooth=spec.smooth,
+            )
+        if isinstance(spec, HoverSpec):
+            return R.hover(position=spec.position, psi=spec.psi)
+        if isinstance(spec, StepSpec):
+            return R.step(spec.at, spec.position_before, spec.position_after, psi=spec.psi)
+        return R.from_expressions(spec.x, spec.y, spec.z, spec.psi, source=source, key=key)
+    except ConfigError as exc:
+        if exc.file is not None:
+            raise
+        raise ConfigError(str(exc), file=source, key=key) from exc
+
+
+def study_from_spec(spec: StudySpec, *, base: str | PathLike[str] = ".", source: str = "<study>") -> Study:
+    """Check a validated :class:`StudySpec` against the files it names; build the Study.
+
+    Parameters
+    ----------
+    spec : StudySpec
+    base : path
+        Directory the relative paths are resolved against (the study file's).
+    source : str
+        Name of the study file in messages.
+
+    Raises
+    ------
+    ConfigError
+        Airframe or design file missing or invalid (key ``airframe`` / ``designs[i]``),
+        a design's sample time different from ``scenario.sample_time`` (``designs[i]``),
+        ``duration`` not a whole number of sample times (``scenario.duration``), a
+        reference refused (``scenario.reference...``, e.g. an expression outside the
+        whitelist), bad wind settings (``scenario.wind``), a published value for a design
+        not in the study (``published.rms_position_error.<name>``).
+    """
+    base = Path(base)
+    try:
+        airframe = load_airframe(base / spec.airframe)
+    except ConfigError as exc:
+        raise ConfigError(f"airframe {spec.airframe!r} could not be loaded: {exc}", file=source, key="airframe") from exc
+
+    sc = spec.scenario
+    paths, names, sample_times = [], [], []
+    for i, rel in enumerate(spec.designs):
+        key = f"designs[{i}]"
+        p = base / rel
+        if not p.is_file():
+            raise ConfigError(f"design file {rel!r} not found (looked for {p}); expected an existing design YAML "
+                              "file, relative to the study file", file=source, key=key)
+        try:
+            dspec = load_spec(p)
+        except ConfigError as exc:
+            raise ConfigError(f"design file {rel!r} is invalid: {exc}", file=source, key=key) from exc
+        if dspec.name in names:
+            raise ConfigError(f"design name {dspec.name!r} of {rel!r} is used twice in this study; "
+                              "expected distinct design names", file=source, key=key)
+        if sc.sample_time is not None and not math.isclose(dspec.sample_time, sc.sample_time, rel_tol=1e-12):
+            raise ConfigError(
+                f"design {dspec.name!r} ({rel}) has sample_time {dspec.sample_time:g} s but the scenario's "
+                f"sample_time is {sc.sample_time:g} s; expected equal sample times (the design's "
+                "discrete-time law is built for its Ts: change one of them, or remove scenario.sample_time "
+                "to run each design at its own)", file=source, key=key,
+            )
+        paths.append(p)
+        names.append(dspec.name)
+        sample_times.append(dspec.sample_time)
+
+    for Ts in sorted(set([sc.sample_time] if sc.sample_time is not None else sample_times)):
+        if whole_samples(sc.duration, Ts) is None:
+            raise ConfigError(
+                f"expected a whole number of sample times Ts = {Ts:g} s, found duration {sc.duration:g} s "
+                f"({sc.duration / Ts:.6g} samples)", file=source, key="scenario.duration",
+            )
+
+    reference = _reference(sc.reference, source)
+    w = sc.wind
+    try:
+        wind = WindModel(mean=w.mean, tau_c=w.tau_c, sigma=w.sigma, rho=w.rho, discretisation=w.discretisation)
+        if w.discretisation == "euler":
+            for Ts in set(sample_times):
+                wind.stationary_variance(Ts)  # checks h < 2 tau_c
+    except ConfigError as exc:
+        raise ConfigError(str(exc), file=source, key="scenario.wind") from exc
+    scenario = Scenario(
+        reference=reference, duration=sc.duration, sample_time=sc.sample_time, substeps=sc.substeps,
+        flapping=sc.flapping, uncertainty=sc.disturbances.uncertainty,
+        uncertainty_seed=sc.disturbances.seed, wind=wind, seed=w.seed,
+        divergence_bound=sc.divergence_bound,
+    )
+    published: dict[str, float] = {}
+    if spec.published is not None:
+        for name, value in spec.published.rms_position_error.items():
+            if name not in names:
+                raise ConfigError(
+                    f"expected the name of a design of this study ({', '.join(names)}), found {name!r}",
+                    file=source, key=f"published.rms_position_error.{name}",
+                )
+            published[name] = float(value)
+    return Study(spec=spec, source=source, airframe=airframe, design_paths=tuple(paths),
+                 design_names=tuple(names), scenario=scenario, published=published)
+
+
+def load_study(path: str | PathLike[str]) -> Study:
+    """Read, validate and check a study file (no synthesis, no simulation).
+
+    Parameters
+    ----------
+    path : path
+        The study YAML.
+
+    Returns
+    -------
+    Study
+
+    Raises
+    ------
+    ConfigError
+        Naming the file and the key (see :func:`study_from_spec`); schema errors such as a
+        negative ``scenario.duration`` or an unknown key come from the schema.
+    """
+    source = str(path)
+    spec = validate(StudySpec, read_yaml_file(path, "study"), source)
+    return study_from_spec(spec, base=Path(path).parent, source=source)

@@ -1,0 +1,256 @@
+"""Running a study: build, verify and simulate each design; a failure is an entry, never a stop.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from os import PathLike
+from pathlib import Path
+
+from ..design.build import Design, load_design
+from ..errors import SimulationError
+from .loading import Study
+from ..simulation.closed_loop import ClosedLoop
+from ..simulation.metrics import Metrics, compute_metrics
+from ..simulation.result import SimResult
+from ..simulation.rollout import BACKENDS
+from ..verification.checks import Verification, verify
+
+__all__ = [
+    "Progress",
+    "StudyEntry",
+    "StudyResult",
+    "run_study",
+]
+
+
+# ----------------------------------------------------------------------------- results
+@dataclass(frozen=True, eq=False)
+class StudyEntry:
+    """One design of a study: what was built, checked and simulated, or why not.
+
+    Attributes
+    ----------
+    index : int
+    name : str
+    path : Path
+    design : Design or None
+        None when the design failed to build.
+    verification : Verification or None
+    result : SimResult or None
+        None when the design or its simulator failed to build.
+    metrics : Metrics or None
+    published_rms : float or None
+        The published RMS (Table 2) for this design, if the study gives one.
+    error : str or None
+        Why the entry has no result (the exception type and message).
+    error_stage : {"design", "simulate", None}
+    notes : tuple of str
+        Non-fatal problems (e.g. the verifier raised).
+    timing : dict
+        Seconds per stage.
+    """
+
+    index: int
+    name: str
+    path: Path
+    design: Design | None = None
+    verification: Verification | None = None
+    result: SimResult | None = None
+    metrics: Metrics | None = None
+    published_rms: float | None = None
+    error: str | None = None
+    error_stage: str | None = None
+    notes: tuple[str, ...] = ()
+    timing: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """A result exists (it may still have diverged)."""
+        return self.result is not None
+
+    @property
+    def diverged(self) -> bool:
+        return self.result is not None and self.result.diverged
+
+    def row(self) -> dict:
+        """One row of the comparison table (plain data)."""
+        m = self.metrics
+        return {
+            "design": self.name,
+            "published_rms": self.published_rms,
+            "rms": None if m is None else m.rms_position_error,
+            "rms_window": None if m is None else m.rms_position_error_window,
+            "max_error": None if m is None else m.max_position_error,
+            "verified": None if self.verification is None else self.verification.passed,
+            "diverged": None if self.result is None else self.result.diverged,
+            "divergence_time": None if self.result is None else self.result.divergence_time,
+            "divergence_reason": None if self.result is None else self.result.divergence_reason,
+            "error": self.error,
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class StudyResult:
+    """All entries of a run study, in the study's order."""
+
+    study: Study
+    entries: tuple[StudyEntry, ...]
+    timing: dict = field(default_factory=dict)
+
+    def __iter__(self) -> Iterator[StudyEntry]:
+        return iter(self.entries)
+
+    def __len__(self) -> int:
+        return len(self.entries)
+
+    def entry(self, name: str) -> StudyEntry:
+        """The entry of design ``name`` (KeyError if absent)."""
+        for e in self.entries:
+            if e.name == name:
+                return e
+        raise KeyError(name)
+
+    def table(self) -> list[dict]:
+        """The comparison table: one :meth:`StudyEntry.row` per design."""
+        return [e.row() for e in self.entries]
+
+    def to_text(self) -> str:
+        """The comparison table as fixed-width text."""
+        head = f"{'design':<24}{'Table 2':>9}{'RMS':>9}{'RMS win':>9}{'max':>9}  status"
+        lines = [head]
+
+        def f(v):
+            return f"{v:9.3f}" if isinstance(v, float) and math.isfinite(v) else f"{'-':>9}"
+
+        for e in self.entries:
+            r = e.row()
+            if e.error:
+                status = f"FAILED ({e.error_stage}): {e.error.splitlines()[0][:80]}"
+            elif r["diverged"]:
+                status = f"diverged at {r['divergence_time']:.3f} s"
+            else:
+                status = "ok"
+            lines.append(f"{e.name:<24}{f(r['published_rms'])}{f(r['rms'])}{f(r['rms_window'])}"
+                         f"{f(r['max_error'])}  {status}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        """Study settings, the table, and per design its verification and metrics."""
+        return {
+            "study": self.study.name,
+            "source": self.study.source,
+            "scenario": self.study.scenario.settings(),
+            "window_start": self.study.window_start,
+            "table": self.table(),
+            "designs": [
+                {
+                    "name": e.name,
+                    "path": str(e.path),
+                    "error": e.error,
+                    "error_stage": e.error_stage,
+                    "notes": list(e.notes),
+                    "verification": None if e.verification is None else e.verification.to_dict(),
+                    "metrics": None if e.metrics is None else e.metrics.to_dict(),
+                    "timing": e.timing,
+                }
+                for e in self.entries
+            ],
+        }
+
+
+Progress = Callable[[int, int, str, str], None]
+
+
+def _describe(exc: BaseException) -> str:
+    msg = str(exc).strip() or "(no message)"
+    return f"{type(exc).__name__}: {msg}"
+
+
+def run_study(
+    study: Study,
+    *,
+    progress: Progress | None = None,
+    backend: str | None = None,
+    cache_dir: str | PathLike[str] | None = None,
+    verify_designs: bool = True,
+) -> StudyResult:
+    """Build, verify and simulate every design of a study.
+
+    Parameters
+    ----------
+    study : Study
+        From :func:`load_study`.
+    progress : callable, optional
+        Called as ``progress(index, total, design_name, stage)`` with ``stage`` one of
+        ``"design"``, ``"verify"``, ``"simulate"``, ``"done"``, ``"failed"``.
+    backend : {"compiled", "vm", "python"}, optional
+        Overrides the study's ``simulation.backend``.
+    cache_dir : path, optional
+        Build cache of the compiled backend.
+    verify_designs : bool
+        Run :func:`workbench.verify.verify` on each design (default True).
+
+    Returns
+    -------
+    StudyResult
+        One entry per design, in order. A design that fails to build, or whose simulator
+        fails to build, has ``error`` set; a diverging run has a result with
+        ``diverged = True``. Only ``KeyboardInterrupt``-like exceptions propagate.
+    """
+    backend = backend or study.spec.simulation.backend
+    if backend not in BACKENDS:
+        raise SimulationError(f"backend: expected one of {', '.join(BACKENDS)}, found {backend!r}")
+    chunk = study.spec.simulation.chunk
+    total = len(study.design_paths)
+    entries = []
+    t_all = time.perf_counter()
+
+    def tell(i, name, stage):
+        if progress is not None:
+            progress(i, total, name, stage)
+
+    for i, (path, name) in enumerate(zip(study.design_paths, study.design_names)):
+        published = study.published.get(name)
+        timing: dict[str, float] = {}
+        notes: list[str] = []
+        tell(i, name, "design")
+        t0 = time.perf_counter()
+        try:
+            design = load_design(path, airframe=study.airframe)
+        except Exception as exc:  # noqa: BLE001 - a failing design is reported, not fatal
+            entries.append(StudyEntry(i, name, path, published_rms=published, error=_describe(exc),
+                                      error_stage="design", timing={"design": time.perf_counter() - t0}))
+            tell(i, name, "failed")
+            continue
+        timing["design"] = time.perf_counter() - t0
+        verification = None
+        if verify_designs:
+            tell(i, name, "verify")
+            t0 = time.perf_counter()
+            try:
+                verification = verify(design)
+            except Exception as exc:  # noqa: BLE001
+                notes.append(f"verify failed: {_describe(exc)}")
+            timing["verify"] = time.perf_counter() - t0
+        tell(i, name, "simulate")
+        t0 = time.perf_counter()
+        try:
+            loop = ClosedLoop.for_scenario(design, study.scenario, airframe=study.airframe)
+            result = loop.run(study.scenario, backend=backend, chunk=chunk, cache_dir=cache_dir,
+                              design_name=design.name)
+            metrics = compute_metrics(result, window_start=study.window_start)
+        except Exception as exc:  # noqa: BLE001
+            entries.append(StudyEntry(i, name, path, design=design, verification=verification,
+                                      published_rms=published, error=_describe(exc), error_stage="simulate",
+                                      notes=tuple(notes), timing=timing | {"simulate": time.perf_counter() - t0}))
+            tell(i, name, "failed")
+            continue
+        timing["simulate"] = time.perf_counter() - t0
+        entries.append(StudyEntry(i, name, path, design=design, verification=verification, result=result,
+                                  metrics=metrics, published_rms=published, notes=tuple(notes), timing=timing))
+        tell(i, name, "done")
+    return StudyResult(study=study, entries=tuple(entries), timing={"total": time.perf_counter() - t_all})

@@ -1,0 +1,211 @@
+"""The study file's schema (pydantic): scenario, metrics, simulation, published values, campaign.
+
+Simulation studies: a YAML file naming designs and one scenario, and running it.
+
+A study file (``designs/jiang2019/study.yaml`` is the paper's, Sec. 4 of Jiang, Lin &
+Song 2019) names
+
+* ``airframe``: the airframe YAML (relative to the study file). It is used both to
+  synthesise every design (it replaces the design files' own ``airframe``) and as the
+  simulated plant;
+* ``designs``: the list of design files (relative to the study file);
+* ``scenario``: the reference (``figure_eight`` of Eq. 39 with optional ``smooth``,
+  ``hover``, ``step``, or ``expressions`` {x, y, z, psi} in t), the ``disturbances``
+  (``uncertainty``: ``paper`` (Delta of Eq. 37), ``random`` (seeded), ``none``), the
+  ``wind`` (mean, tau_c, sigma, rho, discretisation, seed), ``flapping`` (Eq. 38),
+  ``duration``, ``sample_time``, ``substeps`` and ``divergence_bound``;
+* ``metrics``: ``window_start`` of the post-transient RMS;
+* ``simulation``: ``backend`` (compiled | vm | python) and ``chunk``;
+* ``published``: values to compare with, e.g. Table 2's RMS per design name.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, StrictBool, StrictInt
+
+from ..config import Frozen, PositiveReal, Real
+from ..config import defaults
+from ..simulation.disturbances import UNCERTAINTIES, WindModel
+from ..simulation.references import figure_eight
+from ..simulation.rollout import BACKENDS, DEFAULT_CHUNK
+from ..simulation.scenario import Scenario
+
+#: The library's defaults, the one place the paper's numbers are written.
+_FIGURE_EIGHT = defaults(figure_eight)
+_WIND = defaults(WindModel)
+_SCENARIO = defaults(Scenario)
+
+__all__ = [
+    "DisturbanceSpec",
+    "ExpressionsSpec",
+    "FigureEightSpec",
+    "HoverSpec",
+    "MetricsSpec",
+    "MonteCarloSpec",
+    "NonNegativeInt",
+    "NonNegativeReal",
+    "PerturbationSpec",
+    "PositiveInt",
+    "PublishedSpec",
+    "ReferenceSpec",
+    "ScenarioSpec",
+    "SimulationSpec",
+    "StepSpec",
+    "StudySpec",
+    "Vector3",
+    "WindSpec",
+]
+
+
+NonNegativeInt = Annotated[StrictInt, Field(ge=0)]
+
+
+PositiveInt = Annotated[StrictInt, Field(ge=1)]
+
+
+NonNegativeReal = Annotated[Real, Field(ge=0.0)]
+
+
+Vector3 = tuple[Real, Real, Real]
+
+
+# ----------------------------------------------------------------------------- schema
+class FigureEightSpec(Frozen):
+    """Eq. (39): take-off, then the figure-8 from ``switch_time`` (literal switch)."""
+
+    type: Literal["figure_eight"]
+    switch_time: Real = _FIGURE_EIGHT["switch_time"]
+    period: PositiveReal = _FIGURE_EIGHT["period"]
+    x_amp: Real = _FIGURE_EIGHT["x_amp"]
+    y_amp: Real = _FIGURE_EIGHT["y_amp"]
+    climb: Real = _FIGURE_EIGHT["climb"]
+    climb_rate: Real = _FIGURE_EIGHT["climb_rate"]
+    smooth: PositiveReal | None = Field(
+        default=None, description="blend time of a C^4 smoothed switch, s (null: the paper's jump)"
+    )
+
+
+class HoverSpec(Frozen):
+    """Hold a position (m, NED) and heading (rad)."""
+
+    type: Literal["hover"]
+    position: Vector3 = (0.0, 0.0, 0.0)
+    psi: Real = 0.0
+
+
+class StepSpec(Frozen):
+    """A position step at ``at`` seconds."""
+
+    type: Literal["step"]
+    at: Real
+    position_before: Vector3 = (0.0, 0.0, 0.0)
+    position_after: Vector3
+    psi: Real = 0.0
+
+
+class ExpressionsSpec(Frozen):
+    """x_d, y_d, z_d (m, NED) and psi_d (rad) as whitelisted expressions in t."""
+
+    type: Literal["expressions"]
+    x: str | Real
+    y: str | Real
+    z: str | Real
+    psi: str | Real = "0"
+
+
+ReferenceSpec = Annotated[
+    FigureEightSpec | HoverSpec | StepSpec | ExpressionsSpec, Field(discriminator="type")
+]
+
+
+class DisturbanceSpec(Frozen):
+    """Delta of Eq. (37)."""
+
+    uncertainty: Literal[UNCERTAINTIES] = _SCENARIO["uncertainty"]
+    seed: NonNegativeInt = Field(default=0, description="seed of the random Delta")
+
+
+class WindSpec(Frozen):
+    """The wind of Sec. 4 (WindModel) and the seed of its samples."""
+
+    mean: tuple[Real, Real] = _WIND["mean"]
+    tau_c: PositiveReal = _WIND["tau_c"]
+    sigma: NonNegativeReal = _WIND["sigma"]
+    rho: NonNegativeReal = _WIND["rho"]
+    discretisation: Literal[WindModel.DISCRETISATIONS] = _WIND["discretisation"]
+    seed: NonNegativeInt = 0
+
+
+class ScenarioSpec(Frozen):
+    """The simulated scenario (see the module docstring)."""
+
+    duration: PositiveReal = Field(default=_SCENARIO["duration"], description="final time, s")
+    sample_time: PositiveReal | None = Field(
+        default=None, description="controller sample time, s; must equal every design's"
+    )
+    substeps: PositiveInt = _SCENARIO["substeps"]
+    flapping: StrictBool = _SCENARIO["flapping"]
+    divergence_bound: PositiveReal = _SCENARIO["divergence_bound"]
+    reference: ReferenceSpec = Field(default_factory=lambda: FigureEightSpec(type="figure_eight"))
+    disturbances: DisturbanceSpec = Field(default_factory=DisturbanceSpec)
+    wind: WindSpec = Field(default_factory=WindSpec)
+
+
+class MetricsSpec(Frozen):
+    window_start: NonNegativeReal | None = Field(
+        default=None, description="start of the post-transient window, s (default: 10 s, or 0 for runs of 10 s or less)"
+    )
+
+
+class SimulationSpec(Frozen):
+    backend: Literal[BACKENDS] = BACKENDS[0]
+    chunk: PositiveInt = DEFAULT_CHUNK
+
+
+class PublishedSpec(Frozen):
+    source: str = ""
+    rms_position_error: dict[str, PositiveReal] = Field(default_factory=dict)
+
+
+class PerturbationSpec(Frozen):
+    """Relative half-widths of the airframe perturbations of a campaign.
+
+    Each number f draws the parameter's factor uniformly on (1 - f, 1 + f), independently
+    per sample and per entry (every entry of a matrix gets its own factor); 0 keeps it.
+    """
+
+    mass: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    inertia: Annotated[float, Field(ge=0.0, lt=1.0)] = Field(default=0.0, description="Jxx, Jyy, Jzz, Jxz")
+    Z_w: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    Z_col: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    omega_coefficient: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    control_matrix: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+    tau_f: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
+
+
+class MonteCarloSpec(Frozen):
+    """A robustness campaign over the study (``workbench montecarlo``).
+
+    Per sample: Delta of Eq. (37) (``uncertainty``: ``random`` draws it uniform on
+    (-0.5, 0.5) as the paper describes), a wind realisation (its own seed), and the airframe
+    perturbations of the plant. The controllers stay as designed for the study's airframe.
+    """
+
+    uncertainty: Literal[UNCERTAINTIES] = "random"
+    perturbations: PerturbationSpec = Field(default_factory=PerturbationSpec)
+
+
+class StudySpec(Frozen):
+    """A study file."""
+
+    name: str
+    description: str | None = None
+    airframe: str = Field(description="airframe YAML, relative to this file")
+    designs: list[str] = Field(min_length=1, description="design YAML files, relative to this file")
+    scenario: ScenarioSpec = Field(default_factory=ScenarioSpec)
+    metrics: MetricsSpec = Field(default_factory=MetricsSpec)
+    simulation: SimulationSpec = Field(default_factory=SimulationSpec)
+    published: PublishedSpec | None = None
+    montecarlo: MonteCarloSpec = Field(default_factory=MonteCarloSpec)
