@@ -14,17 +14,13 @@ from multiprocessing import get_context
 from os import PathLike
 from pathlib import Path
 
-from ..design.build import load_design
 from ..config import check_int
 from ..errors import ConfigError, SimulationError
+from ..study.loading import Study, load_study
+from ..study.run import StudyResult, run_design
 from .rows import RESULTS, _read_rows, _unique, _write_sorted, _Writer
 from .sampling import draw_sample
-from ..simulation.closed_loop import ClosedLoop
-from ..simulation.metrics import compute_metrics
-from ..study.loading import Study, load_study
-from ..study.run import StudyEntry, StudyResult
 from .summary import CampaignResult
-from ..verification.checks import verify
 from .worker import run_samples
 
 __all__ = [
@@ -250,16 +246,9 @@ def rerun_sample(study_path: str | PathLike[str], seed: int, sample_id: int, *, 
     sample = draw_sample(study, seed, sample_id)
     plant = sample.plant()
     scenario = dataclasses.replace(study.scenario, seed=sample.wind_seed)
-    entries = []
-    for i, (path, name) in enumerate(zip(study.design_paths, study.design_names)):
-        if name not in names:
-            continue
-        design = load_design(path, airframe=study.airframe)
-        loop = ClosedLoop.for_scenario(design, study.scenario, parametric=True)
-        res = loop.run(scenario, cache_dir=cache_dir, design_name=name, plant=plant)
-        entries.append(StudyEntry(
-            index=i, name=name, path=path, design=design, verification=verify(design), result=res,
-            metrics=compute_metrics(res, window_start=study.window_start),
-            published_rms=None, notes=(f"montecarlo sample {sample_id} (seed {seed}), wind seed {sample.wind_seed}",),
-        ))
-    return StudyResult(study=study, entries=tuple(entries))
+    note = f"montecarlo sample {sample_id} (seed {seed}), wind seed {sample.wind_seed}"
+    entries = tuple(
+        run_design(study, i, scenario=scenario, plant=plant, cache_dir=cache_dir, notes=(note,))
+        for i, name in enumerate(study.design_names) if name in names
+    )
+    return StudyResult(study=study, entries=entries)

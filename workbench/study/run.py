@@ -12,17 +12,19 @@ from pathlib import Path
 
 from ..design.build import Design, load_design
 from ..errors import SimulationError
-from .loading import Study
 from ..simulation.closed_loop import ClosedLoop
 from ..simulation.metrics import Metrics, compute_metrics
 from ..simulation.result import SimResult
 from ..simulation.rollout import BACKENDS
+from ..simulation.scenario import Scenario
 from ..verification.checks import Verification, verify
+from .loading import Study
 
 __all__ = [
     "Progress",
     "StudyEntry",
     "StudyResult",
+    "run_design",
     "run_study",
 ]
 
@@ -170,6 +172,84 @@ def _describe(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {msg}"
 
 
+def run_design(
+    study: Study,
+    index: int,
+    *,
+    scenario: Scenario | None = None,
+    plant=None,
+    backend: str = "compiled",
+    chunk: int | None = None,
+    cache_dir: str | PathLike[str] | None = None,
+    verify_design: bool = True,
+    notes: tuple[str, ...] = (),
+    progress: Callable[[str], None] | None = None,
+) -> StudyEntry:
+    """Build, verify and simulate design ``index`` of a study: one :class:`StudyEntry`.
+
+    The one per-design step of :func:`run_study` and of a campaign's re-run of one sample
+    (:func:`workbench.campaign.rerun_sample`). A design that fails to build, or whose
+    simulator fails to build, is an entry with ``error`` set, never an exception.
+
+    Parameters
+    ----------
+    study : Study
+    index : int
+        Position of the design in ``study.design_paths``.
+    scenario : Scenario, optional
+        Default: the study's.
+    plant : array, optional
+        The plant numbers of a perturbed airframe (a campaign sample): the design then runs
+        in a parametric closed loop (:func:`workbench.simulation.plant_parameters`).
+    backend, chunk, cache_dir
+        Passed to :meth:`workbench.simulation.ClosedLoop.run` (default chunk: the study's).
+    verify_design : bool
+        Run :func:`workbench.verification.verify` on the design.
+    notes : tuple of str
+        Stated in the entry.
+    progress : callable, optional
+        ``progress(stage)`` with stage ``"design"``, ``"verify"`` or ``"simulate"``.
+    """
+    path, name = study.design_paths[index], study.design_names[index]
+    scenario = study.scenario if scenario is None else scenario
+    chunk = study.spec.simulation.chunk if chunk is None else chunk
+    published = study.published.get(name) if plant is None else None
+    tell = progress or (lambda stage: None)
+    timing: dict[str, float] = {}
+    notes = list(notes)
+    tell("design")
+    t0 = time.perf_counter()
+    try:
+        design = load_design(path, airframe=study.airframe)
+    except Exception as exc:  # noqa: BLE001 - a failing design is reported, not fatal
+        return StudyEntry(index, name, path, published_rms=published, error=_describe(exc), error_stage="design",
+                          notes=tuple(notes), timing={"design": time.perf_counter() - t0})
+    timing["design"] = time.perf_counter() - t0
+    verification = None
+    if verify_design:
+        tell("verify")
+        t0 = time.perf_counter()
+        try:
+            verification = verify(design)
+        except Exception as exc:  # noqa: BLE001
+            notes.append(f"verify failed: {_describe(exc)}")
+        timing["verify"] = time.perf_counter() - t0
+    tell("simulate")
+    t0 = time.perf_counter()
+    try:
+        loop = ClosedLoop.for_scenario(design, scenario, airframe=study.airframe, parametric=plant is not None)
+        result = loop.run(scenario, backend=backend, chunk=chunk, cache_dir=cache_dir, design_name=design.name,
+                          plant=plant)
+        metrics = compute_metrics(result, window_start=study.window_start)
+    except Exception as exc:  # noqa: BLE001
+        return StudyEntry(index, name, path, design=design, verification=verification, published_rms=published,
+                          error=_describe(exc), error_stage="simulate", notes=tuple(notes),
+                          timing=timing | {"simulate": time.perf_counter() - t0})
+    timing["simulate"] = time.perf_counter() - t0
+    return StudyEntry(index, name, path, design=design, verification=verification, result=result, metrics=metrics,
+                      published_rms=published, notes=tuple(notes), timing=timing)
+
+
 def run_study(
     study: Study,
     *,
@@ -204,53 +284,14 @@ def run_study(
     backend = backend or study.spec.simulation.backend
     if backend not in BACKENDS:
         raise SimulationError(f"backend: expected one of {', '.join(BACKENDS)}, found {backend!r}")
-    chunk = study.spec.simulation.chunk
     total = len(study.design_paths)
     entries = []
     t_all = time.perf_counter()
-
-    def tell(i, name, stage):
+    for i, name in enumerate(study.design_names):
+        tell = None if progress is None else (lambda stage, i=i, name=name: progress(i, total, name, stage))
+        entry = run_design(study, i, backend=backend, cache_dir=cache_dir, verify_design=verify_designs,
+                           progress=tell)
+        entries.append(entry)
         if progress is not None:
-            progress(i, total, name, stage)
-
-    for i, (path, name) in enumerate(zip(study.design_paths, study.design_names)):
-        published = study.published.get(name)
-        timing: dict[str, float] = {}
-        notes: list[str] = []
-        tell(i, name, "design")
-        t0 = time.perf_counter()
-        try:
-            design = load_design(path, airframe=study.airframe)
-        except Exception as exc:  # noqa: BLE001 - a failing design is reported, not fatal
-            entries.append(StudyEntry(i, name, path, published_rms=published, error=_describe(exc),
-                                      error_stage="design", timing={"design": time.perf_counter() - t0}))
-            tell(i, name, "failed")
-            continue
-        timing["design"] = time.perf_counter() - t0
-        verification = None
-        if verify_designs:
-            tell(i, name, "verify")
-            t0 = time.perf_counter()
-            try:
-                verification = verify(design)
-            except Exception as exc:  # noqa: BLE001
-                notes.append(f"verify failed: {_describe(exc)}")
-            timing["verify"] = time.perf_counter() - t0
-        tell(i, name, "simulate")
-        t0 = time.perf_counter()
-        try:
-            loop = ClosedLoop.for_scenario(design, study.scenario, airframe=study.airframe)
-            result = loop.run(study.scenario, backend=backend, chunk=chunk, cache_dir=cache_dir,
-                              design_name=design.name)
-            metrics = compute_metrics(result, window_start=study.window_start)
-        except Exception as exc:  # noqa: BLE001
-            entries.append(StudyEntry(i, name, path, design=design, verification=verification,
-                                      published_rms=published, error=_describe(exc), error_stage="simulate",
-                                      notes=tuple(notes), timing=timing | {"simulate": time.perf_counter() - t0}))
-            tell(i, name, "failed")
-            continue
-        timing["simulate"] = time.perf_counter() - t0
-        entries.append(StudyEntry(i, name, path, design=design, verification=verification, result=result,
-                                  metrics=metrics, published_rms=published, notes=tuple(notes), timing=timing))
-        tell(i, name, "done")
+            progress(i, total, name, "failed" if entry.error is not None else "done")
     return StudyResult(study=study, entries=tuple(entries), timing={"total": time.perf_counter() - t_all})
