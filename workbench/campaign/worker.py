@@ -2,7 +2,7 @@
 
 The controllers are the study's designs, built for the study's airframe: only the plant
 varies. Each design's closed loop is compiled once with the plant's numbers as an input
-(:class:`workbench.simulate.ClosedLoop` with ``parametric=True``) and reused for every
+(:class:`workbench.simulation.ClosedLoop` with ``parametric=True``) and reused for every
 sample.
 """
 
@@ -18,11 +18,11 @@ import numpy as np
 
 from ..design.build import load_design
 from ..errors import ConfigError, WorkbenchError
-from .rows import _failed_row, _row
-from .sampling import draw_sample
 from ..simulation.closed_loop import ClosedLoop
 from ..simulation.metrics import compute_metrics
 from ..study.loading import load_study
+from .rows import _failed_row, _row
+from .sampling import draw_sample
 
 __all__ = [
     "run_samples",

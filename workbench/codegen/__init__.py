@@ -4,7 +4,7 @@
 math through CasADi's code generator, the API and build files from templates),
 ``build_c(out_dir)`` compiles its shared library, ``load_c(lib)`` calls it from Python.
 
->>> from workbench.designs import load_design                     # doctest: +SKIP
+>>> from workbench.design import load_design                     # doctest: +SKIP
 >>> from workbench.codegen import generate_c, build_c, load_c    # doctest: +SKIP
 >>> res = generate_c(load_design("designs/jiang2019/pp_ism.yaml"), "out/pp_ism")  # doctest: +SKIP
 >>> ctrl = load_c(build_c(res.out_dir))                           # doctest: +SKIP

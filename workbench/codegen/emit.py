@@ -2,7 +2,7 @@
 
 Two layers, as acados_template does it:
 
-* the control law, :attr:`Controller.step <workbench.controllers.Controller.step>`, goes
+* the control law, :attr:`Controller.step <workbench.design.controller.Controller.step>`, goes
   through CasADi's own code generator (:class:`casadi.CodeGenerator`); the workbench never
   writes a second copy of the law;
 * the glue (the public header, the guarded ``step`` wrapper, the example ``main.c``, the
@@ -29,10 +29,18 @@ import casadi as ca
 import jinja2
 import numpy as np
 
-from ..design.controller import minimum_thrust, COS_MIN, N_MEAS, STATUS_ATTITUDE, STATUS_OK, STATUS_THRUST, T_MIN_FRACTION
 from .. import __version__
 from .. import signals as sig
 from ..config import c_identifier_problem
+from ..design.controller import (
+    COS_MIN,
+    N_MEAS,
+    STATUS_ATTITUDE,
+    STATUS_OK,
+    STATUS_THRUST,
+    T_MIN_FRACTION,
+    minimum_thrust,
+)
 from ..errors import CodegenError
 from ..model.linearization import REF_SIZE
 
@@ -195,7 +203,7 @@ def describe(design, *, name: str | None = None) -> dict[str, Any]:
     Parameters
     ----------
     design : Design
-        A design from :func:`workbench.designs.load_design`.
+        A design from :func:`workbench.design.load_design`.
     name : str, optional
         The C prefix; the design's name by default.
     """
@@ -331,7 +339,7 @@ def generate_c(design, out_dir: str | PathLike[str], *, name: str | None = None)
     Parameters
     ----------
     design : Design
-        From :func:`workbench.designs.load_design` (optionally with another airframe).
+        From :func:`workbench.design.load_design` (optionally with another airframe).
     out_dir : path
         Created if missing; the files listed in :attr:`CodegenResult.files` are overwritten.
     name : str, optional

@@ -1,7 +1,7 @@
 """Building a Design from its file: synthesis, manifolds, laws and the controller.
 
 :func:`load_design` reads a file and returns a :class:`Design`: the synthesised gains,
-the manifolds, the laws, and the :class:`~workbench.controllers.Controller`.
+the manifolds, the laws, and the :class:`~workbench.design.controller.Controller`.
 """
 
 from __future__ import annotations
@@ -18,6 +18,11 @@ from ..errors import ConfigError, DesignError, SynthesisError
 from ..model.airframe import Airframe, load_airframe
 from ..model.helicopter import HeliModel
 from ..model.linearization import FeedbackLinearization
+from .bsdo import BacksteppingObserverLaw
+from .controller import Controller
+from .error_systems import ErrorSystem, ErrorSystems, error_systems
+from .ism import BoundaryLayerLaw, IsmLaw, SecondOrderLaw, check_gb, output_manifold, projection_manifold
+from .laws import ErrorLaw, NominalLaw
 from .spec import (
     ChannelSpec,
     DesignSpec,
@@ -28,11 +33,6 @@ from .spec import (
     SecondOrderSpec,
     load_spec,
 )
-from .bsdo import BacksteppingObserverLaw
-from .controller import Controller
-from .error_systems import ErrorSystem, ErrorSystems, error_systems
-from .ism import BoundaryLayerLaw, IsmLaw, SecondOrderLaw, check_gb, output_manifold, projection_manifold
-from .laws import ErrorLaw, NominalLaw
 from .synthesis import GainResult, hinf_state_feedback, lqr_lmi, lqr_riccati, place_poles
 
 __all__ = [

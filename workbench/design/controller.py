@@ -8,7 +8,7 @@
   sliding input, previous s, or the BSDO observer states).
 * ``meas``: the measured plant state [P, V, Theta, omega] (12; flapping states are not
   measured, Assumption 2 is full state feedback of the rigid body).
-* ``ref``: the reference vector (18) of :mod:`workbench.linearization`.
+* ``ref``: the reference vector (18) of :mod:`workbench.model.linearization`.
 * ``u_c``: [col, lon, lat, ped], clipped to the airframe's actuator limits if it has any;
   then the dynamic extension continues from the thrust of the clipped collective (the
   sliding-mode integrators are not protected against wind-up: see the issue notes).
@@ -17,7 +17,7 @@
   map, Eq. 33, divides by T_m); 2 when |cos phi| or |cos theta| < COS_MIN (Eqs. 7, 34).
 
 The simulator and the C generator use this one Function; the verifier checks the laws it
-is built from (:mod:`workbench.verify`). The law is time invariant: time enters only through
+is built from (:mod:`workbench.verification`). The law is time invariant: time enters only through
 ``ref``.
 """
 
@@ -29,9 +29,9 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from ..model.linearization import REF_SIZE, FeedbackLinearization
 from ..signals import COL, MEASUREMENT, PHI, THETA_ANGLE, V, aux_names, controller_state_names
 from .laws import ErrorLaw
-from ..model.linearization import REF_SIZE, FeedbackLinearization
 
 __all__ = ["Controller", "minimum_thrust", "T_MIN_FRACTION", "COS_MIN", "STATUS_OK", "STATUS_THRUST", "STATUS_ATTITUDE"]
 

@@ -22,8 +22,8 @@ import casadi as ca
 import numpy as np
 
 from ..errors import DesignError
-from .laws import ErrorLaw
 from .error_systems import ErrorSystem
+from .laws import ErrorLaw
 
 __all__ = [
     "BoundaryLayerLaw",

@@ -20,7 +20,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BeforeValidator, Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
-from ..config import c_identifier_problem, Frozen, PositiveReal, Real, found, read_yaml_file, validate
+from ..config import Frozen, PositiveReal, Real, c_identifier_problem, found, read_yaml_file, validate
 
 __all__ = [
     "BacksteppingSpec",
@@ -47,12 +47,9 @@ __all__ = [
 
 NOMINAL_METHODS = ("pole_placement", "lqr", "hinf", "gain")
 
-
 MANIFOLDS = ("projection", "output", "matrix")
 
-
 SLIDING_LAWS = ("second_order", "boundary_layer")
-
 
 Vector = list[Real]
 

@@ -24,7 +24,7 @@ indices, e.g. ``rotor.control_matrix[1][2]``), what was expected and what was fo
 
 Examples
 --------
->>> from workbench.airframe import load_airframe
+>>> from workbench.model.airframe import load_airframe
 >>> af = load_airframe("models/jiang2019.yaml")   # doctest: +SKIP
 >>> af.inertia_matrix                               # doctest: +SKIP
 """

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .airframe import Airframe
-from .linearization import FeedbackLinearization, HoverTrim
 from .helicopter import COMMAND_NAMES, HeliModel
+from .linearization import FeedbackLinearization, HoverTrim
 
 __all__ = ["AirframeInspection", "inspect_airframe"]
 

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import sympy as sp
 
-from .airframe import Airframe
 from ..errors import ConfigError
-from .linearization import FeedbackLinearization
+from .airframe import Airframe
 from .helicopter import HeliModel
+from .linearization import FeedbackLinearization
 from .symbolic import latex_of, to_sympy, trig_normal_form
 
 __all__ = ["drift_expressions", "write_drift_latex"]

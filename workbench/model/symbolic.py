@@ -1,4 +1,5 @@
-"""Translate CasADi SX Functions into sympy expressions (for LaTeX and cross-checks).
+"""Translations between CasADi and sympy: CasADi SX Functions into sympy (for LaTeX and
+cross-checks), and sympy expressions of the references into CasADi.
 
 The translation walks the Function's instruction list (the same algorithm CasADi's code
 generator emits), so the sympy expression is exactly the derived CasADi expression, not a
@@ -7,15 +8,16 @@ second derivation.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from fractions import Fraction
 
 import casadi as ca
 import sympy as sp
 
-from ..errors import ModelError
+from ..errors import ConfigError, ModelError
 
-__all__ = ["to_sympy", "trig_normal_form", "latex_of"]
+__all__ = ["to_sympy", "trig_normal_form", "latex_of", "sympy_to_casadi"]
 
 _UNARY = {
     ca.OP_NEG: lambda a: -a,
@@ -148,3 +150,145 @@ def trig_normal_form(expr: sp.Expr, angles: Sequence[sp.Symbol]) -> sp.Expr:
 def latex_of(expr: sp.Expr) -> str:
     """LaTeX of an expression (numbers as printed by sympy)."""
     return sp.latex(expr)
+
+
+# --------------------------------------------------------------------------- sympy -> CasADi
+
+_SYMPY_UNARY = {
+    sp.sin: ca.sin,
+    sp.cos: ca.cos,
+    sp.tan: ca.tan,
+    sp.exp: ca.exp,
+    sp.log: ca.log,
+    sp.tanh: ca.tanh,
+    sp.Abs: ca.fabs,
+    sp.sign: ca.sign,
+}
+
+
+def _finite_constant(expr: sp.Expr) -> float:
+    value = float(expr)
+    if not math.isfinite(value):
+        raise ConfigError(f"the reference contains the non-finite constant {expr}")
+    return value
+
+
+def sympy_to_casadi(expr: sp.Expr, t: ca.SX, symbol: sp.Symbol) -> ca.SX:
+    """Translate a sympy expression in ``symbol`` into a CasADi ``SX`` expression in ``t``.
+
+    Supported nodes: numbers, ``pi``, ``E``, the symbol, ``Add``, ``Mul``, ``Pow``, ``sin``,
+    ``cos``, ``tan``, ``exp``, ``log``, ``tanh``, ``Abs``, ``sign``, ``Min``, ``Max``,
+    ``Heaviside(a, H0)`` and ``Piecewise`` (both to ``casadi.if_else``), relations and
+    ``And``/``Or``/``Not`` inside ``Piecewise`` conditions, and ``DiracDelta`` (to 0: the
+    classical derivative of a jump; see the module docstring).
+
+    Parameters
+    ----------
+    expr : sympy.Expr
+        The expression, free in ``symbol`` only.
+    t : casadi.SX
+        The scalar CasADi symbol standing for ``symbol``.
+    symbol : sympy.Symbol
+        The sympy symbol ``t`` stands for (the references' time, :data:`workbench.simulation.expressions.T`).
+
+    Returns
+    -------
+    casadi.SX
+
+    Raises
+    ------
+    ConfigError
+        For any other node (e.g. another symbol, an unevaluated ``Derivative``) or a
+        non-finite constant.
+    """
+    memo: dict[sp.Basic, ca.SX] = {}
+
+    def tr(e: sp.Basic) -> ca.SX:
+        hit = memo.get(e)
+        if hit is not None:
+            return hit
+        out = _translate(e)
+        memo[e] = out
+        return out
+
+    def _translate(e: sp.Basic):
+        if e == symbol:
+            return t
+        if isinstance(e, sp.Symbol):
+            raise ConfigError(f"the reference depends on the symbol {e}; only {symbol} allowed")
+        if isinstance(e, (sp.Number, sp.NumberSymbol)):
+            return ca.SX(_finite_constant(e))
+        if e is sp.true or e is sp.false:
+            return ca.SX(1.0 if e is sp.true else 0.0)
+        if isinstance(e, sp.Add):
+            acc = tr(e.args[0])
+            for a in e.args[1:]:
+                acc = acc + tr(a)
+            return acc
+        if isinstance(e, sp.Mul):
+            acc = tr(e.args[0])
+            for a in e.args[1:]:
+                acc = acc * tr(a)
+            return acc
+        if isinstance(e, sp.Pow):
+            base, exponent = e.args
+            if exponent == -1:
+                return 1.0 / tr(base)
+            if exponent == sp.Rational(1, 2):
+                return ca.sqrt(tr(base))
+            if exponent.is_Number:
+                return tr(base) ** _finite_constant(exponent)
+            return tr(base) ** tr(exponent)
+        func = getattr(e, "func", None)
+        if func in _SYMPY_UNARY:
+            return _SYMPY_UNARY[func](tr(e.args[0]))
+        if isinstance(e, (sp.Min, sp.Max)):
+            op = ca.fmin if isinstance(e, sp.Min) else ca.fmax
+            acc = tr(e.args[0])
+            for a in e.args[1:]:
+                acc = op(acc, tr(a))
+            return acc
+        if isinstance(e, sp.Heaviside):
+            arg = tr(e.args[0])
+            h0 = tr(e.args[1]) if len(e.args) > 1 else ca.SX(0.5)
+            return ca.if_else(arg > 0, 1.0, ca.if_else(arg < 0, 0.0, h0))
+        if isinstance(e, sp.DiracDelta):
+            return ca.SX(0.0)
+        if isinstance(e, sp.Piecewise):
+            pieces = list(e.args)
+            acc = ca.SX(math.nan)  # sympy: undefined where no condition holds
+            for value, cond in reversed(pieces):
+                if cond is sp.true:
+                    acc = tr(value)
+                else:
+                    acc = ca.if_else(tr(cond), tr(value), acc)
+            return acc
+        if isinstance(e, sp.core.relational.Relational):
+            a, b = tr(e.lhs), tr(e.rhs)
+            ops = {
+                sp.StrictLessThan: lambda: a < b,
+                sp.LessThan: lambda: a <= b,
+                sp.StrictGreaterThan: lambda: a > b,
+                sp.GreaterThan: lambda: a >= b,
+                sp.Equality: lambda: a == b,
+                sp.Unequality: lambda: a != b,
+            }
+            if type(e) in ops:
+                return ops[type(e)]()
+        if isinstance(e, sp.And):
+            return ca.logic_and(tr(e.args[0]), tr(sp.And(*e.args[1:]))) if len(e.args) > 1 \
+                else tr(e.args[0])
+        if isinstance(e, sp.Or):
+            return ca.logic_or(tr(e.args[0]), tr(sp.Or(*e.args[1:]))) if len(e.args) > 1 \
+                else tr(e.args[0])
+        if isinstance(e, sp.Not):
+            return ca.logic_not(tr(e.args[0]))
+        raise ConfigError(
+            f"cannot translate {type(e).__name__} ({e}) of a reference into CasADi; supported: "
+            "numbers, t, +, *, **, sin, cos, tan, exp, log, sqrt, tanh, Abs, sign, Min, Max, "
+            "Heaviside, Piecewise"
+        )
+
+    if not isinstance(expr, sp.Basic):
+        raise ConfigError(f"expected a sympy expression, found {type(expr).__name__}")
+    return tr(expr)

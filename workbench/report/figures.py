@@ -1,7 +1,7 @@
 """Figures of a study, like the paper's Figs. 2-8; they read result objects only.
 
 Every function takes the per-design runs (objects with ``name`` and ``result``, a
-:class:`~workbench.simulate.SimResult`) and returns a matplotlib Figure. Designs that did
+:class:`~workbench.simulation.SimResult`) and returns a matplotlib Figure. Designs that did
 not produce a result are skipped; diverged runs are drawn up to their divergence time.
 """
 
@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import io
 
+import numpy as np
 from matplotlib.figure import Figure
 
 from .. import signals as sig
-import numpy as np
 
 __all__ = ["FIGURES", "figure_png"]
 

@@ -9,7 +9,6 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-
 from ..errors import ConfigError
 from .environment import ENVIRONMENT, package_version
 from .figures import FIGURES, figure_png

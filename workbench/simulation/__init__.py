@@ -13,8 +13,9 @@
 - :func:`simulate`: the one-call entry point.
 """
 
-from .closed_loop import HEALTH_CODES, ClosedLoop, plant_parameters
+from .closed_loop import ClosedLoop, plant_parameters
 from .disturbances import LumpedDisturbance, WindModel
+from .health import HEALTH_CODES
 from .metrics import Metrics, compute_metrics
 from .references import figure_eight, from_expressions, hover
 from .result import SimResult

@@ -1,6 +1,6 @@
 """Compile CasADi Functions to shared libraries, cached by the hash of their C source.
 
-The simulator (:mod:`workbench.simulate`) rolls the closed loop out with one CasADi
+The simulator (:mod:`workbench.simulation`) rolls the closed loop out with one CasADi
 Function; for speed it is turned into C by :class:`casadi.CodeGenerator`, compiled by
 ``gcc -O2 -shared -fPIC`` and loaded back with :func:`casadi.external`. Compiling takes
 about half a second, so the library is kept in a cache directory under a name that contains

@@ -12,26 +12,7 @@ the plant, the disturbance and the controller::
 the simulator's verdict on sample k (:data:`HEALTH_CODES`). :attr:`ClosedLoop.step_expanded`
 is the same Function expanded to SX (fewer operations; the default for rollouts).
 
-Divergence
-----------
-The run is *diverged* at the first sample ``t_k`` at which (checked in this order, the
-``health`` code in brackets)
-
-1. the plant state is not finite [1];
-2. the position error ``||P_k - P_d(t_k)||`` exceeds :attr:`Scenario.divergence_bound`
-   (default 100 m) [2];
-3. the attitude leaves Assumption 6, ``max(|phi|, |theta|) >= pi/2`` [3];
-4. the controller's status is not 0 (its T_m <= 5 % m g, or |cos phi| or |cos theta| <
-   1e-3; :mod:`workbench.controllers`) [4];
-5. the plant's thrust ``T_m = m (g - Z_w w - Z_col delta_col)`` at the command is <= 0 [5].
-
-A compiled rollout cannot stop early, so the step Function *freezes* instead: when
-``health != 0`` at sample k, ``x_next = x_k`` and ``ctrl_state_next = ctrl_state_k``
-(``casadi.if_else``, which selects without multiplying, so a NaN in the discarded branch
-does not leak). The frozen trajectory is harmless; :class:`SimResult` reports the first
-unhealthy sample (or the final state, checked after the rollout), and sets everything
-after it to NaN (``x[k+1:]``, ``controller_state[k+1:]``, ``u[k:]``, ``aux[k:]``;
-``status[k+1:] = -1``). Nothing is raised: a diverged run is a result.
+Divergence detection: :mod:`workbench.simulation.health`.
 """
 
 from __future__ import annotations
@@ -45,9 +26,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..design.controller import COS_MIN, STATUS_ATTITUDE, STATUS_THRUST, T_MIN_FRACTION, Controller
 from .. import signals as sig
 from ..config import check_int
+from ..design.controller import COS_MIN, STATUS_ATTITUDE, STATUS_THRUST, T_MIN_FRACTION, Controller
 from ..errors import SimulationError
 from ..model.airframe import Airframe
 from ..model.helicopter import (
@@ -56,56 +37,31 @@ from ..model.helicopter import (
     airframe_parameters,
 )
 from ..model.linearization import REF_SIZE, FeedbackLinearization
-from .result import SimResult
-from .rollout import BACKENDS, DEFAULT_CHUNK, _chunked, _python_loop, reference_samples
-from .scenario import Scenario
 from .build_cache import CompiledFunction, compile_function
 from .disturbances import (
     N_DISTURBANCE_PARAMETERS,
     LumpedDisturbance,
     lumped_disturbance_parametric,
 )
+from .health import (
+    HEALTH_ATTITUDE,
+    HEALTH_CONTROLLER,
+    HEALTH_NONFINITE,
+    HEALTH_OK,
+    HEALTH_POSITION,
+    HEALTH_THRUST,
+)
+from .result import SimResult
+from .rollout import BACKENDS, DEFAULT_CHUNK, _chunked, _python_loop, reference_samples
+from .scenario import Scenario
 
 __all__ = [
     "ClosedLoop",
-    "HEALTH_ATTITUDE",
-    "HEALTH_CODES",
-    "HEALTH_CONTROLLER",
-    "HEALTH_NONFINITE",
-    "HEALTH_OK",
-    "HEALTH_POSITION",
-    "HEALTH_THRUST",
     "N_PLANT_PARAMETERS",
     "plant_parameters",
 ]
 
 
-HEALTH_OK = 0
-
-
-HEALTH_NONFINITE = 1
-
-
-HEALTH_POSITION = 2
-
-
-HEALTH_ATTITUDE = 3
-
-
-HEALTH_CONTROLLER = 4
-
-
-HEALTH_THRUST = 5
-
-
-HEALTH_CODES = {
-    HEALTH_OK: "ok",
-    HEALTH_NONFINITE: "non-finite plant state",
-    HEALTH_POSITION: "position error above the divergence bound",
-    HEALTH_ATTITUDE: "attitude left Assumption 6 (|phi|, |theta| < pi/2)",
-    HEALTH_CONTROLLER: "controller status != 0",
-    HEALTH_THRUST: "plant thrust T_m <= 0",
-}
 
 
 # =============================================================================== closed loop
@@ -116,7 +72,7 @@ class ClosedLoop:
     Parameters
     ----------
     controller : Controller
-        The design's controller (:attr:`workbench.designs.Design.controller`).
+        The design's controller (:attr:`workbench.design.Design.controller`).
     airframe : Airframe
         The plant's airframe (usually the design's).
     disturbance : LumpedDisturbance
@@ -129,8 +85,8 @@ class ClosedLoop:
         Position-error bound, m (health code 2).
     parametric : bool
         Make the plant's numbers an input ``plant`` of the step and the rollout: the airframe
-        parameters (:data:`workbench.model.PARAMETER_NAMES`) followed by Delta and B_wind
-        (:func:`workbench.disturbances.disturbance_parameters`), so that one compiled loop
+        parameters (:data:`workbench.model.helicopter.PARAMETER_NAMES`) followed by Delta and B_wind
+        (:func:`workbench.simulation.disturbances.disturbance_parameters`), so that one compiled loop
         serves every perturbed plant of a campaign. ``airframe`` and ``disturbance`` then
         only give the default value :attr:`plant_parameters`. The controller is unchanged:
         it is designed for its own airframe.
@@ -319,7 +275,7 @@ class ClosedLoop:
         return self._built[key]
 
     def compiled(self, n_steps: int, *, expand: bool = True, cache_dir=None) -> CompiledFunction:
-        """:meth:`rollout` compiled to a shared library (cached, :mod:`workbench.cache`)."""
+        """:meth:`rollout` compiled to a shared library (cached, :mod:`workbench.simulation.build_cache`)."""
         key = ("compiled", int(n_steps), bool(expand), None if cache_dir is None else str(cache_dir))
         if key not in self._built:
             self._built[key] = compile_function(self.rollout(n_steps, expand=expand), cache_dir=cache_dir)
@@ -531,7 +487,7 @@ N_PLANT_PARAMETERS = len(PARAMETER_NAMES) + N_DISTURBANCE_PARAMETERS
 
 def plant_parameters(airframe: Airframe, disturbance: LumpedDisturbance) -> np.ndarray:
     """The ``plant`` input of a parametric :class:`ClosedLoop`: the airframe's numbers
-    (:func:`workbench.model.airframe_parameters`) then Delta and B_wind."""
+    (:func:`workbench.model.helicopter.airframe_parameters`) then Delta and B_wind."""
     return np.concatenate([airframe_parameters(airframe), disturbance.parameters])
 
 

@@ -31,8 +31,8 @@ import casadi as ca
 import numpy as np
 from scipy.signal import lfilter
 
-from ..config import check_int, check_matrix, check_real
 from .. import signals as sig
+from ..config import check_int, check_matrix, check_real
 from ..errors import ConfigError
 from ..model.airframe import Airframe
 from ..model.helicopter import rotation_matrix
@@ -150,7 +150,7 @@ def lumped_disturbance_parametric(nx: int = 14) -> ca.Function:
 
     ``(x, d_wind, q, p) -> (Delta_F, Delta_M)`` where ``q = [vec(Delta); vec(B_wind)]``
     (column-major, :data:`N_DISTURBANCE_PARAMETERS` entries) and ``p`` the airframe
-    parameters of :data:`workbench.model.PARAMETER_NAMES`. Equals
+    parameters of :data:`workbench.model.helicopter.PARAMETER_NAMES`. Equals
     :meth:`LumpedDisturbance.function` at the same numbers.
     """
     from ..model.helicopter import PARAMETER_NAMES, unpack_parameters

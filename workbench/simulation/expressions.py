@@ -25,7 +25,7 @@ The grammar
 ``sympy.Heaviside(a, 0)``. It is the only way to write a switch, e.g. Eq. (39) of Jiang,
 Lin & Song (2019) is ``step(t - 7)*20*(1 - cos(2*pi*(t - 7)/23))`` for ``x_d``. Its
 derivative is the classical one (zero on both sides of the jump; the Dirac impulse at the
-jump is dropped when translated to CasADi, see :mod:`workbench.references`).
+jump is dropped when translated to CasADi, see :mod:`workbench.simulation.references`).
 
 Limits
 ------

@@ -1,4 +1,4 @@
-"""Performance indices of a closed-loop run (:class:`workbench.simulate.SimResult`).
+"""Performance indices of a closed-loop run (:class:`workbench.simulation.SimResult`).
 
 The index of Table 2 of Jiang, Lin & Song (2019) is "the RMS of the position tracking
 errors" (e_P1 of Eq. 12). The paper does not say how three axes are combined; here it is
@@ -112,7 +112,7 @@ def compute_metrics(result, *, window_start: float | None = None) -> Metrics:
     Parameters
     ----------
     result : SimResult
-        A run of :func:`workbench.simulate.simulate`.
+        A run of :func:`workbench.simulation.simulate`.
     window_start : float, optional
         Start of the post-transient window, s. Default: 10 s, or 0 for runs of 10 s or
         less.

@@ -5,7 +5,7 @@ error coordinates e_P1..e_P4 of Eqs. (12)-(15) use ``P_d`` to ``P_d'''`` and the
 ``f_Pe`` uses ``P_d''''``; the yaw errors of Eqs. (16)-(17) use ``psi_d`` to ``psi_d''``.
 A reference is therefore one expression in ``t`` for each of ``x_d, y_d, z_d, psi_d``,
 differentiated by sympy (four times for position, twice for yaw), translated into CasADi
-``SX`` and packed as the reference vector of :mod:`workbench.linearization`::
+``SX`` and packed as the reference vector of :mod:`workbench.model.linearization`::
 
     ref = [P_d, P_d', P_d'', P_d''', P_d'''' (3 each, 15), psi_d, psi_d', psi_d''] (18)
 
@@ -16,7 +16,7 @@ Every reference is a :class:`SymbolicReference` (immutable), satisfying the
   (default) or with a smoothed switch (``smooth=tau``);
 * :func:`hover`, :func:`step`;
 * :func:`from_expressions`: expression strings from a study file, parsed by the whitelist
-  parser :mod:`workbench.expressions` (never ``eval``/``sympify``).
+  parser :mod:`workbench.simulation.expressions` (never ``eval``/``sympify``).
 
 Derivatives of piecewise references are the *classical* derivatives, branch by branch:
 the derivative of a jump is zero on both sides and the Dirac impulse at the jump is
@@ -28,7 +28,6 @@ derivatives although its true derivative is infinite at the step, and the tracki
 
 from __future__ import annotations
 
-import math
 import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -40,8 +39,9 @@ import numpy as np
 import sympy as sp
 
 from ..config import check_real
-from ..signals import REFERENCE
 from ..errors import ConfigError
+from ..model.symbolic import sympy_to_casadi
+from ..signals import REFERENCE
 from .expressions import T, exact_number, parse_expression
 
 __all__ = [
@@ -55,7 +55,6 @@ __all__ = [
     "hover",
     "smoothstep9",
     "step",
-    "sympy_to_casadi",
 ]
 
 REF_SIZE = len(REFERENCE)
@@ -80,146 +79,6 @@ class Reference(Protocol):
         ...
 
 
-# --------------------------------------------------------------------------- sympy -> CasADi
-
-_UNARY = {
-    sp.sin: ca.sin,
-    sp.cos: ca.cos,
-    sp.tan: ca.tan,
-    sp.exp: ca.exp,
-    sp.log: ca.log,
-    sp.tanh: ca.tanh,
-    sp.Abs: ca.fabs,
-    sp.sign: ca.sign,
-}
-
-
-def _number(expr: sp.Expr) -> float:
-    value = float(expr)
-    if not math.isfinite(value):
-        raise ConfigError(f"the reference contains the non-finite constant {expr}")
-    return value
-
-
-def sympy_to_casadi(expr: sp.Expr, t: ca.SX, symbol: sp.Symbol = T) -> ca.SX:
-    """Translate a sympy expression in ``symbol`` into a CasADi ``SX`` expression in ``t``.
-
-    Supported nodes: numbers, ``pi``, ``E``, the symbol, ``Add``, ``Mul``, ``Pow``, ``sin``,
-    ``cos``, ``tan``, ``exp``, ``log``, ``tanh``, ``Abs``, ``sign``, ``Min``, ``Max``,
-    ``Heaviside(a, H0)`` and ``Piecewise`` (both to ``casadi.if_else``), relations and
-    ``And``/``Or``/``Not`` inside ``Piecewise`` conditions, and ``DiracDelta`` (to 0: the
-    classical derivative of a jump; see the module docstring).
-
-    Parameters
-    ----------
-    expr : sympy.Expr
-        The expression, free in ``symbol`` only.
-    t : casadi.SX
-        The scalar CasADi symbol standing for ``symbol``.
-    symbol : sympy.Symbol, optional
-        The sympy time symbol (default :data:`workbench.expressions.T`).
-
-    Returns
-    -------
-    casadi.SX
-
-    Raises
-    ------
-    ConfigError
-        For any other node (e.g. another symbol, an unevaluated ``Derivative``) or a
-        non-finite constant.
-    """
-    memo: dict[sp.Basic, ca.SX] = {}
-
-    def tr(e: sp.Basic) -> ca.SX:
-        hit = memo.get(e)
-        if hit is not None:
-            return hit
-        out = _translate(e)
-        memo[e] = out
-        return out
-
-    def _translate(e: sp.Basic):
-        if e == symbol:
-            return t
-        if isinstance(e, sp.Symbol):
-            raise ConfigError(f"the reference depends on the symbol {e}; only {symbol} allowed")
-        if isinstance(e, (sp.Number, sp.NumberSymbol)):
-            return ca.SX(_number(e))
-        if e is sp.true or e is sp.false:
-            return ca.SX(1.0 if e is sp.true else 0.0)
-        if isinstance(e, sp.Add):
-            acc = tr(e.args[0])
-            for a in e.args[1:]:
-                acc = acc + tr(a)
-            return acc
-        if isinstance(e, sp.Mul):
-            acc = tr(e.args[0])
-            for a in e.args[1:]:
-                acc = acc * tr(a)
-            return acc
-        if isinstance(e, sp.Pow):
-            base, exponent = e.args
-            if exponent == -1:
-                return 1.0 / tr(base)
-            if exponent == sp.Rational(1, 2):
-                return ca.sqrt(tr(base))
-            if exponent.is_Number:
-                return tr(base) ** _number(exponent)
-            return tr(base) ** tr(exponent)
-        func = getattr(e, "func", None)
-        if func in _UNARY:
-            return _UNARY[func](tr(e.args[0]))
-        if isinstance(e, (sp.Min, sp.Max)):
-            op = ca.fmin if isinstance(e, sp.Min) else ca.fmax
-            acc = tr(e.args[0])
-            for a in e.args[1:]:
-                acc = op(acc, tr(a))
-            return acc
-        if isinstance(e, sp.Heaviside):
-            arg = tr(e.args[0])
-            h0 = tr(e.args[1]) if len(e.args) > 1 else ca.SX(0.5)
-            return ca.if_else(arg > 0, 1.0, ca.if_else(arg < 0, 0.0, h0))
-        if isinstance(e, sp.DiracDelta):
-            return ca.SX(0.0)
-        if isinstance(e, sp.Piecewise):
-            pieces = list(e.args)
-            acc = ca.SX(math.nan)  # sympy: undefined where no condition holds
-            for value, cond in reversed(pieces):
-                if cond is sp.true:
-                    acc = tr(value)
-                else:
-                    acc = ca.if_else(tr(cond), tr(value), acc)
-            return acc
-        if isinstance(e, sp.core.relational.Relational):
-            a, b = tr(e.lhs), tr(e.rhs)
-            ops = {
-                sp.StrictLessThan: lambda: a < b,
-                sp.LessThan: lambda: a <= b,
-                sp.StrictGreaterThan: lambda: a > b,
-                sp.GreaterThan: lambda: a >= b,
-                sp.Equality: lambda: a == b,
-                sp.Unequality: lambda: a != b,
-            }
-            if type(e) in ops:
-                return ops[type(e)]()
-        if isinstance(e, sp.And):
-            return ca.logic_and(tr(e.args[0]), tr(sp.And(*e.args[1:]))) if len(e.args) > 1 \
-                else tr(e.args[0])
-        if isinstance(e, sp.Or):
-            return ca.logic_or(tr(e.args[0]), tr(sp.Or(*e.args[1:]))) if len(e.args) > 1 \
-                else tr(e.args[0])
-        if isinstance(e, sp.Not):
-            return ca.logic_not(tr(e.args[0]))
-        raise ConfigError(
-            f"cannot translate {type(e).__name__} ({e}) of a reference into CasADi; supported: "
-            "numbers, t, +, *, **, sin, cos, tan, exp, log, sqrt, tanh, Abs, sign, Min, Max, "
-            "Heaviside, Piecewise"
-        )
-
-    return tr(_as_expr(expr))
-
-
 # --------------------------------------------------------------------------- the reference
 
 
@@ -239,7 +98,7 @@ def _as_expr(value) -> sp.Expr:
 
 @dataclass(frozen=True)
 class SymbolicReference:
-    """A reference trajectory given by sympy expressions in :data:`workbench.expressions.T`.
+    """A reference trajectory given by sympy expressions in :data:`workbench.simulation.expressions.T`.
 
     Parameters
     ----------
@@ -300,8 +159,8 @@ class SymbolicReference:
     def _function(self) -> ca.Function:
         t = ca.SX.sym("t")
         pos, yaw = self.derivatives
-        entries = [sympy_to_casadi(c, t) for triple in pos for c in triple]
-        entries += [sympy_to_casadi(c, t) for c in yaw]
+        entries = [sympy_to_casadi(_as_expr(c), t, T) for triple in pos for c in triple]
+        entries += [sympy_to_casadi(_as_expr(c), t, T) for c in yaw]
         ref = ca.vertcat(*entries)
         return ca.Function("reference", [t], [ref], ["t"], ["ref"])
 
@@ -309,7 +168,7 @@ class SymbolicReference:
         """The CasADi Function ``reference``: ``t`` (scalar, s) -> ``ref`` (18).
 
         ``ref = [P_d, P_d', P_d'', P_d''', P_d'''', psi_d, psi_d', psi_d'']`` as in
-        :func:`workbench.linearization.reference_vector`. Built over ``SX`` once and cached.
+        :func:`workbench.model.linearization.reference_vector`. Built over ``SX`` once and cached.
         """
         return self._function
 
@@ -524,7 +383,7 @@ def from_expressions(
     """A reference from four expression strings in ``t`` (a study file's ``reference``).
 
     Each string goes through the whitelist parser
-    :func:`workbench.expressions.parse_expression` (``ast`` walk, no ``eval``/``sympify``),
+    :func:`workbench.simulation.expressions.parse_expression` (``ast`` walk, no ``eval``/``sympify``),
     then sympy differentiates it (4 times for position, twice for yaw).
 
     Parameters
@@ -570,7 +429,7 @@ def from_expressions(
 
 def _checked_translation(expr, tsym, source, key, order) -> None:
     try:
-        sympy_to_casadi(expr, tsym)
+        sympy_to_casadi(_as_expr(expr), tsym, T)
     except ConfigError as exc:
         what = "the expression" if order == 0 else f"its derivative of order {order}"
         raise ConfigError(f"{what} cannot be used: {exc}", file=source, key=key) from None

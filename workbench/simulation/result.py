@@ -21,7 +21,7 @@ __all__ = [
 ]
 
 
-#: Column names of the reference vector ``ref`` (18), :mod:`workbench.linearization`.
+#: Column names of the reference vector ``ref`` (18), :mod:`workbench.model.linearization`.
 REF_NAMES: tuple[str, ...] = sig.REFERENCE.names
 
 

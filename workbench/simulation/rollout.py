@@ -16,7 +16,7 @@ Backends (:data:`BACKENDS`):
 
 * ``"compiled"`` (default): the chunk Function generated to C, compiled by
   ``gcc -O2 -shared -fPIC`` and loaded by :func:`casadi.external`, cached by the SHA-256
-  of the C source (:mod:`workbench.cache`); called through
+  of the C source (:mod:`workbench.simulation.build_cache`); called through
   :meth:`casadi.Function.buffer` on NumPy arrays (the inputs are padded to whole
   chunks once; outputs are written in place);
 * ``"vm"``: the same chunk Function evaluated by CasADi's virtual machine;
@@ -39,7 +39,6 @@ __all__ = [
 
 
 BACKENDS = ("compiled", "vm", "python")
-
 
 #: Samples per call of the rolled-out Function (1 s at Ts = 1 ms).
 DEFAULT_CHUNK = 1000

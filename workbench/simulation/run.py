@@ -6,15 +6,15 @@ The loop of Sec. 4 of Jiang, Lin & Song (2019):
   (:attr:`Scenario.flapping`, on by default) and the lumped disturbances of Eq. (37),
   ``[F_Delta; M_Delta] = Delta [V; Theta; omega] + B_wind d_wind``, turned into
   ``Delta_F = R F_Delta / m`` and ``Delta_M = J^-1 M_Delta`` (Eqs. 10-11) by
-  :class:`~workbench.disturbances.LumpedDisturbance`. The disturbance depends on the state,
+  :class:`~workbench.simulation.disturbances.LumpedDisturbance`. The disturbance depends on the state,
   so it is re-evaluated at every Runge-Kutta stage;
 * **integration**: classical fixed-step RK4 with ``substeps`` steps of ``h = Ts/substeps``
   per controller sample (default ``substeps = 1``: RK4 at the controller's 1 ms);
-* **controller**: :attr:`workbench.controllers.Controller.step`, called once per sample
+* **controller**: :attr:`workbench.design.controller.Controller.step`, called once per sample
   ``t_k = k Ts`` on the measured rigid-body state ``x_k[:12]`` and the reference
-  ``ref(t_k)`` (Eq. 39 or another :mod:`workbench.references` trajectory), its command
+  ``ref(t_k)`` (Eq. 39 or another :mod:`workbench.simulation.references` trajectory), its command
   ``u_c`` held constant over ``[t_k, t_k+1)`` (zero-order hold);
-* **wind**: one sample ``d_wind(t_k)`` of :class:`~workbench.disturbances.WindModel` per
+* **wind**: one sample ``d_wind(t_k)`` of :class:`~workbench.simulation.disturbances.WindModel` per
   controller period, held over the period like ``u_c`` (the wind's correlation time,
   3.2 s, is 3200 periods);
 * **Assumption 6** (|phi|, |theta| < pi/2) and the other validity conditions are
@@ -23,8 +23,8 @@ The loop of Sec. 4 of Jiang, Lin & Song (2019):
 
 from __future__ import annotations
 
-from .closed_loop import ClosedLoop
 from ..model.airframe import Airframe
+from .closed_loop import ClosedLoop
 from .result import SimResult
 from .scenario import Scenario
 
@@ -47,7 +47,7 @@ def simulate(
     Parameters
     ----------
     design : Design or Controller
-        What to simulate (:func:`workbench.designs.load_design`).
+        What to simulate (:func:`workbench.design.load_design`).
     scenario : Scenario, optional
         Default :class:`Scenario` (): Eq. (39), paper uncertainty (Eq. 37), exact wind with
         seed 0, flapping (Eq. 38), 30 s.

@@ -41,8 +41,8 @@ class Scenario:
     Parameters
     ----------
     reference : Reference
-        A :mod:`workbench.references` trajectory (``.function()``: t -> ref (18)); default
-        Eq. (39), :func:`~workbench.references.figure_eight`.
+        A :mod:`workbench.simulation.references` trajectory (``.function()``: t -> ref (18)); default
+        Eq. (39), :func:`~workbench.simulation.references.figure_eight`.
     duration : float
         Final time, s (default 30 s: take-off plus one 23 s figure-8; NOTES.md). Must be a
         whole number of sample times.
@@ -89,7 +89,7 @@ class Scenario:
             object.__setattr__(self, "reference", figure_eight())
         if not callable(getattr(self.reference, "function", None)):
             raise ConfigError(
-                f"reference: expected a workbench.references trajectory with .function(), "
+                f"reference: expected a workbench.simulation.references trajectory with .function(), "
                 f"found {type(self.reference).__name__}"
             )
         object.__setattr__(self, "duration", check_real(self.duration, "duration", positive=True))

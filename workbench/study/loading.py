@@ -66,7 +66,7 @@ class Study:
 
     @property
     def window_start(self) -> float | None:
-        """The metrics' window start; None lets :func:`workbench.metrics.compute_metrics` choose."""
+        """The metrics' window start; None lets :func:`workbench.simulation.metrics.compute_metrics` choose."""
         return self.spec.metrics.window_start
 
 

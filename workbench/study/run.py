@@ -272,7 +272,7 @@ def run_study(
     cache_dir : path, optional
         Build cache of the compiled backend.
     verify_designs : bool
-        Run :func:`workbench.verify.verify` on each design (default True).
+        Run :func:`workbench.verification.verify` on each design (default True).
 
     Returns
     -------

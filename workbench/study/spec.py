@@ -25,8 +25,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, StrictBool, StrictInt
 
-from ..config import Frozen, PositiveReal, Real
-from ..config import defaults
+from ..config import Frozen, PositiveReal, Real, defaults
 from ..simulation.disturbances import UNCERTAINTIES, WindModel
 from ..simulation.references import figure_eight
 from ..simulation.rollout import BACKENDS, DEFAULT_CHUNK
@@ -61,12 +60,9 @@ __all__ = [
 
 NonNegativeInt = Annotated[StrictInt, Field(ge=0)]
 
-
 PositiveInt = Annotated[StrictInt, Field(ge=1)]
 
-
 NonNegativeReal = Annotated[Real, Field(ge=0.0)]
-
 
 Vector3 = tuple[Real, Real, Real]
 

@@ -44,7 +44,6 @@ from typing import Any
 import numpy as np
 
 from ...errors import DesignError
-
 from .checks import (
     as_matrix,
     check_square,

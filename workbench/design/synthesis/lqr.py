@@ -22,7 +22,6 @@ import numpy as np
 import scipy.linalg as sla
 
 from ...errors import DesignError
-
 from .checks import (
     as_matrix,
     check_positive_definite,

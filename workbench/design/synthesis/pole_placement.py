@@ -18,7 +18,6 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from ...errors import DesignError
-
 from .checks import as_matrix, check_square, closed_loop_eigenvalues, synthesis_failure
 from .result import GainResult
 

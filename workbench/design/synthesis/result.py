@@ -1,4 +1,4 @@
-"""The result object returned by every nominal-gain synthesis of :mod:`workbench.synthesis`.
+"""The result object returned by every nominal-gain synthesis of :mod:`workbench.design.synthesis`.
 
 Convention (the paper's, Sec. 4.1.1): the nominal input is ``u = K x`` and the closed loop
 is ``A + B K``; for the error systems (29)-(30) of Jiang, Lin & Song (2019) the gains are
@@ -43,7 +43,7 @@ class GainResult:
     achieved_hinf_norm : float or None
         H-infinity only: ``||(A + B K, Bw, Cz + Dz K, 0)||_inf`` computed independently of the
         LMI (slycot ``ab13dd`` through :func:`control.linfnorm`, or the Hamiltonian
-        iteration of :func:`workbench.synthesis.checks.hinf_norm`).
+        iteration of :func:`workbench.design.synthesis.checks.hinf_norm`).
     lmi_residual : float or None
         LMI methods only: the most positive eigenvalue of the LMI block that must be
         negative semidefinite, recomputed in the original coordinates from the *extracted*
