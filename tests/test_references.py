@@ -338,7 +338,7 @@ def test_sympify_and_eval_are_never_used(monkeypatch):
     """
     forbidden = {"eval", "exec", "compile", "sympify", "parse_expr", "__import__", "S"}
     root = Path(__file__).resolve().parents[1] / "workbench"
-    for name in ("expressions.py", "references.py"):
+    for name in ("simulation/expressions.py", "simulation/references.py", "model/symbolic.py"):
         tree = ast.parse((root / name).read_text())
         for node in ast.walk(tree):
             if isinstance(node, ast.Call):

@@ -35,7 +35,7 @@ from .. import signals as sig
 from ..config import check_int, check_matrix, check_real
 from ..errors import ConfigError
 from ..model.airframe import Airframe
-from ..model.helicopter import rotation_matrix
+from ..model.helicopter import PARAMETER_NAMES, rotation_matrix, unpack_parameters
 
 __all__ = [
     "B_WIND_UNIT",
@@ -153,8 +153,6 @@ def lumped_disturbance_parametric(nx: int = 14) -> ca.Function:
     parameters of :data:`workbench.model.helicopter.PARAMETER_NAMES`. Equals
     :meth:`LumpedDisturbance.function` at the same numbers.
     """
-    from ..model.helicopter import PARAMETER_NAMES, unpack_parameters
-
     x = ca.SX.sym("x", nx)
     dw = ca.SX.sym("d_wind", 2)
     q = ca.SX.sym("q", N_DISTURBANCE_PARAMETERS)
@@ -211,8 +209,12 @@ class LumpedDisturbance:
 
     @classmethod
     def none(cls, airframe: Airframe) -> LumpedDisturbance:
-        """No model error (Delta = 0); the wind still acts through the paper's ``B_wind``."""
-        return cls.with_delta(airframe, np.zeros((6, 9)))
+        """No lumped disturbance at all (Delta = 0 and B_wind = 0: the wind does not act).
+
+        Not what ``uncertainty: none`` means (:func:`delta_matrix`): that keyword removes the
+        model error only, and the wind still acts through the paper's ``B_wind``.
+        """
+        return cls(np.zeros((6, 9)), np.zeros((6, 2)), airframe)
 
     @classmethod
     def random(cls, airframe: Airframe, rng: np.random.Generator | int) -> LumpedDisturbance:

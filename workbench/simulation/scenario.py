@@ -16,6 +16,7 @@ from ..config import check_int, check_real
 from ..errors import ConfigError, SimulationError
 from ..model.airframe import Airframe
 from .disturbances import UNCERTAINTIES, LumpedDisturbance, WindModel, delta_matrix
+from .references import figure_eight
 
 __all__ = [
     "Scenario",
@@ -84,8 +85,6 @@ class Scenario:
 
     def __post_init__(self):
         if self.reference is None:
-            from .references import figure_eight
-
             object.__setattr__(self, "reference", figure_eight())
         if not callable(getattr(self.reference, "function", None)):
             raise ConfigError(

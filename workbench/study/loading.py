@@ -22,6 +22,7 @@ from ..config import read_yaml_file, validate
 from ..design.spec import load_spec
 from ..errors import ConfigError
 from ..model.airframe import Airframe, load_airframe
+from ..simulation import references as R
 from ..simulation.disturbances import WindModel
 from ..simulation.scenario import Scenario, whole_samples
 from .spec import FigureEightSpec, HoverSpec, StepSpec, StudySpec
@@ -71,8 +72,6 @@ class Study:
 
 
 def _reference(spec, source: str):
-    from ..simulation import references as R
-
     key = "scenario.reference"
     try:
         if isinstance(spec, FigureEightSpec):
