@@ -148,7 +148,7 @@ def _median_per_call(fn, n_calls: int, batch: int) -> float:
 
 def main(argv=None) -> int:
     from workbench.codegen import CFLAGS, LAW_CFLAGS, build_c, generate_c, load_c
-    from workbench.design import load_design
+    from workbench.designs import load_design
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--design", default="pp_ism", help="design file stem in designs/jiang2019 (default pp_ism)")

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import yaml
 
-from workbench.campaign import run_campaign
+from workbench.montecarlo import run_campaign
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ["pp", "pp_ism", "pp_output_ism", "hinf_ism", "first_order_output_ism", "bsdo"]

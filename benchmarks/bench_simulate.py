@@ -31,9 +31,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from workbench.simulation import build_cache as cache
-from workbench.design import load_design
-from workbench.simulation import DEFAULT_CHUNK, ClosedLoop, Scenario
+from workbench import cache
+from workbench.designs import load_design
+from workbench.simulate import DEFAULT_CHUNK, ClosedLoop, Scenario
 
 
 def ms(s: float) -> str:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from workbench.model import load_airframe
+from workbench.airframe import load_airframe
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_AIRFRAME = ROOT / "models" / "jiang2019.yaml"

@@ -22,8 +22,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from workbench.model.airframe import ActuatorLimits
-from workbench.model import Airframe, airframe_from_dict, load_airframe
+from workbench.airframe import ActuatorLimits, Airframe, airframe_from_dict, load_airframe
 from workbench.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,8 +8,8 @@ import sympy as sp
 
 from tests.conftest import COUPLED_AIRFRAME, PAPER_AIRFRAME
 from workbench.cli import main
-from workbench.model import drift_expressions
-from workbench.model import FeedbackLinearization
+from workbench.latex import drift_expressions
+from workbench.linearization import FeedbackLinearization
 from workbench.model import HeliModel
 
 

@@ -22,12 +22,19 @@ import numpy as np
 import pytest
 
 from tests.conftest import COUPLED_AIRFRAME, ROOT
-from workbench.model import load_airframe
-from workbench.codegen import CFLAGS, LAW_CFLAGS, STATUS_NONFINITE, build_c, generate_c, load_c
-from workbench.design.controller import STATUS_ATTITUDE, STATUS_OK, STATUS_THRUST
-from workbench.design import load_design
+from workbench.airframe import load_airframe
+from workbench.codegen import (
+    CFLAGS,
+    LAW_CFLAGS,
+    STATUS_NONFINITE,
+    build_c,
+    generate_c,
+    load_c,
+)
+from workbench.controllers import STATUS_ATTITUDE, STATUS_OK, STATUS_THRUST
+from workbench.designs import load_design
 from workbench.errors import CodegenError
-from workbench.simulation import figure_eight
+from workbench.references import figure_eight
 
 DESIGNS = ROOT / "designs" / "jiang2019"
 #: The six controllers compared in Sec. 4.1 of Jiang, Lin & Song (2019).
@@ -813,8 +820,8 @@ def test_software_in_the_loop_paper_scenario(built, stem):
     (Eq. 39 reference, Eq. 37 uncertainty, the wind of Sec. 4, flapping Eq. 38, 30 s):
     the simulator's closed loop driven by the compiled C controller equals the one driven by
     Controller.step, per sample to 1e-9 and in Table 2's RMS index to 1e-9."""
-    from workbench.simulation import compute_metrics
-    from workbench.simulation import ClosedLoop, Scenario
+    from workbench.metrics import compute_metrics
+    from workbench.simulate import ClosedLoop, Scenario
 
     b = built(stem)
     scenario = Scenario()

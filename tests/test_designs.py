@@ -13,11 +13,11 @@ from scipy.linalg import expm
 
 from tests.conftest import ROOT
 from workbench.cli import main
-from workbench.design.controller import STATUS_ATTITUDE, STATUS_OK, STATUS_THRUST
-from workbench.design import load_design
+from workbench.controllers import STATUS_ATTITUDE, STATUS_OK, STATUS_THRUST
+from workbench.designs import load_design
 from workbench.errors import ConfigError, DesignError, SynthesisError
-from workbench.design.ism import theorem2_residual
-from workbench.verification import verify
+from workbench.ism import theorem2_residual
+from workbench.verify import verify
 
 DESIGNS = ROOT / "designs" / "jiang2019"
 PAPER_DESIGNS = ["pp", "pp_ism", "pp_output_ism", "hinf_ism", "first_order_output_ism", "bsdo"]
@@ -307,7 +307,7 @@ def test_controller_guard_status(designs):
 def test_controller_for_second_airframe(coupled_airframe):
     """A second airframe (J_xz != 0, coupled B): the same design file rebuilds; at hover the
     commands reproduce the trim of the inverse map and the plant is at rest."""
-    from workbench.model import FeedbackLinearization
+    from workbench.linearization import FeedbackLinearization
     from workbench.model import HeliModel
 
     d = load_design(DESIGNS / "pp_output_ism.yaml", airframe=coupled_airframe)

@@ -14,10 +14,16 @@ import math
 import numpy as np
 import pytest
 
-from workbench.simulation.disturbances import B_WIND_UNIT, FEET, PAPER_DELTA, random_delta
-from workbench.simulation import LumpedDisturbance, WindModel
+from workbench.disturbances import (
+    B_WIND_UNIT,
+    FEET,
+    PAPER_DELTA,
+    LumpedDisturbance,
+    WindModel,
+    random_delta,
+)
 from tests.conftest import ROOT
-from workbench.model import load_airframe
+from workbench.airframe import load_airframe
 from workbench.errors import ConfigError
 
 # --------------------------------------------------------------------------- matrices
@@ -280,8 +286,8 @@ def test_euler_needs_small_step():
 def test_parametric_lumped_disturbance_equals_fixed():
     """The campaign form of Eq. (37) (Delta, B_wind, airframe numbers as inputs) equals the
     fixed one, on both airframes."""
-    from workbench.simulation.disturbances import lumped_disturbance_parametric
-    from workbench.model.helicopter import airframe_parameters
+    from workbench.disturbances import lumped_disturbance_parametric
+    from workbench.model import airframe_parameters
 
     rng = np.random.default_rng(3)
     for path in (ROOT / "models" / "jiang2019.yaml", ROOT / "tests" / "data" / "coupled.yaml"):

@@ -16,9 +16,8 @@ import numpy as np
 import pytest
 
 from tests.reference import sympy_helicopter as ref_sym
-from workbench.model import FeedbackLinearization, reference_vector
-from workbench.model import HeliModel
-from workbench.model.helicopter import rotation_matrix
+from workbench.linearization import FeedbackLinearization, reference_vector
+from workbench.model import HeliModel, rotation_matrix
 
 
 @pytest.fixture(scope="module")

@@ -22,7 +22,7 @@ import yaml
 
 from tests.test_study import DESIGNS, ROOT, design_variant
 from workbench.errors import ConfigError
-from workbench.campaign import draw_sample, load_campaign, rerun_sample, run_campaign
+from workbench.montecarlo import draw_sample, load_campaign, rerun_sample, run_campaign
 from workbench.study import load_study
 
 N = 4
@@ -124,7 +124,7 @@ def test_killed_campaign_resumes_to_the_same_rows(small_study, cache, tmp_path):
     assert 1 + 4 <= len(partial) < 1 + 3 * n, "the campaign was not interrupted half-way"
     with results.open("a") as fh:  # a row cut in the middle of writing
         fh.write("29,pp,0.12")
-    import workbench.campaign.run as mc
+    import workbench.montecarlo as mc
 
     real_sort = mc._write_sorted
     try:  # look at the appended file itself, before the final sorted rewrite hides it
@@ -154,7 +154,7 @@ def test_worst_sample_reruns_alone(reference_run, small_study, cache):
 
 
 def test_load_campaign_and_report(reference_run, tmp_path):
-    from workbench.report import write_robustness_report
+    from workbench.report.robustness import write_robustness_report
 
     c = load_campaign(reference_run.directory)
     assert [repr(r) for r in c.rows] == [repr(r) for r in reference_run.rows] and c.seed == 7  # repr: nan == nan

@@ -16,10 +16,15 @@ import pytest
 import sympy
 
 from workbench.errors import ConfigError
-from workbench.simulation.expressions import MAX_LENGTH, parse_expression
-from workbench.model.linearization import REF_SIZE
-from workbench.simulation.references import Reference, step
-from workbench.simulation import figure_eight, from_expressions, hover
+from workbench.expressions import MAX_LENGTH, parse_expression
+from workbench.linearization import REF_SIZE
+from workbench.references import (
+    Reference,
+    figure_eight,
+    from_expressions,
+    hover,
+    step,
+)
 
 TWO_PI_23 = 2 * np.pi / 23
 FOUR_PI_23 = 4 * np.pi / 23
@@ -338,7 +343,7 @@ def test_sympify_and_eval_are_never_used(monkeypatch):
     """
     forbidden = {"eval", "exec", "compile", "sympify", "parse_expr", "__import__", "S"}
     root = Path(__file__).resolve().parents[1] / "workbench"
-    for name in ("simulation/expressions.py", "simulation/references.py", "model/symbolic.py"):
+    for name in ("expressions.py", "references.py"):
         tree = ast.parse((root / name).read_text())
         for node in ast.walk(tree):
             if isinstance(node, ast.Call):

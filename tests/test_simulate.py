@@ -15,15 +15,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.simulation import build_cache as cache
-from workbench.design import load_design
-from workbench.simulation import WindModel
+from workbench import cache
+from workbench.designs import load_design
+from workbench.disturbances import WindModel
 from workbench.errors import SimulationError
-from workbench.simulation import compute_metrics
-from workbench.simulation import figure_eight, hover
-from workbench.simulation.closed_loop import HEALTH_ATTITUDE, HEALTH_OK
-from workbench.simulation.result import REF_NAMES
-from workbench.simulation import ClosedLoop, Scenario, SimResult, simulate
+from workbench.metrics import compute_metrics
+from workbench.references import figure_eight, hover
+from workbench.simulate import (
+    HEALTH_ATTITUDE,
+    HEALTH_OK,
+    REF_NAMES,
+    ClosedLoop,
+    Scenario,
+    SimResult,
+    simulate,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 DESIGNS = ROOT / "designs" / "jiang2019"
@@ -237,7 +243,7 @@ def test_build_cache_hit_and_key(tmp_path, designs):
     changed = load_design(DESIGNS / "pp.yaml")
     spec = changed.spec.model_copy(update={"position": changed.spec.position.model_copy(
         update={"nominal": changed.spec.position.nominal.model_copy(update={"poles": [-1.0, -4.0, -15.0, -31.0]})})})
-    from workbench.design import design_from_spec
+    from workbench.designs import design_from_spec
 
     d2 = design_from_spec(spec, changed.airframe)
     src_a = cache.generate_source(ClosedLoop.for_scenario(designs["pp"], sc).rollout(200))

@@ -19,7 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from workbench.errors import DesignError, SynthesisError
-from workbench.design.synthesis import (
+from workbench.synthesis import (
     GainResult,
     hinf_norm,
     hinf_norm_hamiltonian,
@@ -294,7 +294,7 @@ def test_independent_norm_check_is_enforced(monkeypatch):
     """Task spec ("never trust the solver's optimal"): if the independent closed-loop norm
     exceeded gamma, the synthesis must raise naming the check and the number, even though
     the solver reported optimal. The norm routine is replaced by one returning 2 gamma."""
-    import workbench.design.synthesis.hinf as hinf_mod
+    import workbench.synthesis.hinf as hinf_mod
 
     monkeypatch.setattr(hinf_mod, "hinf_norm", lambda *a, **k: 200.0)
     with pytest.raises(SynthesisError, match=r"achieved \|\|T_zw\|\|_inf <= gamma.*200") as exc:
