@@ -15,9 +15,18 @@ heavier ones (synthesis needs cvxpy, simulation compiles C) are imported on firs
 Design('pp_output_ism', airframe='jiang2019', Ts=0.001, position=pole_placement + output ISM (second_order), yaw=pole_placement + output ISM (second_order))
 >>> wb.verify(design).check("position", "hurwitz").passed
 True
+>>> import control, numpy as np
+>>> sliding = design.closed_loop("position", sliding=True)  # Eqs. (24)-(27): d -> e_P1
+>>> bool(np.abs(control.dcgain(sliding)).max() < 1e-12)  # Theorem 2
+True
 >>> result = wb.simulate(design, wb.Scenario(duration=1.0))
+>>> result
+SimResult('pp_output_ism', N=1000 samples, Ts=0.001, t=0..1 s, not diverged)
 >>> result.diverged, result.n_steps
 (False, 1000)
+
+In a notebook the designs, verifications and results show as HTML tables, and results
+give ``to_dataframe()`` (pandas) with the columns named with their units.
 """
 
 from importlib import import_module, metadata
@@ -107,7 +116,6 @@ __all__ = [
     "SimulationError",
     "SynthesisError",
     "WorkbenchError",
-    "__version__",
     "airframe_from_dict",
     "inspect_airframe",
     "load_airframe",

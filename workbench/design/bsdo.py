@@ -12,7 +12,7 @@ input row), as printed. The estimate is realised without differentiating e_k: wi
 chi_k = Delta_hat_k - k_f e_k, chi_k' = -k_f Delta_hat_k - k_f e_{k+1} (or - k_f nu);
 forward Euler at the sample time. On the first sample chi_k = -k_f e_k (Delta_hat = 0).
 
-NOTES.md: driven from e_P2, e_P4 and e_psi2, the observers see the reference's velocity
+docs/paper-notes.md#fact-bsdo-divergence: driven from e_P2, e_P4 and e_psi2, the observers see the reference's velocity
 jump at t = 7 s as a disturbance impulse of about k_f * 5.46 m/s^2.
 """
 

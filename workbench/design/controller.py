@@ -74,7 +74,7 @@ class Controller:
         return aux_names(self.position_law.n_sliding, self.yaw_law.n_sliding)
 
     def initial_state(self) -> np.ndarray:
-        """Hover: T_m = m g, T_m' = 0, not started, law states zero (NOTES.md)."""
+        """Hover: T_m = m g, T_m' = 0, not started, law states zero (docs/paper-notes.md#open-initial-state)."""
         af = self.linearization.model.airframe
         return np.concatenate(
             [[af.mass * af.gravity, 0.0, 0.0], self.position_law.initial_state(), self.yaw_law.initial_state()]

@@ -3,7 +3,7 @@
 Sec. 3.1 of Jiang, Lin & Song (2019), for one error subsystem x' = A x + B u + B_d d:
 
 * control u = u0 + u1 with u0 = K x (Eq. 20);
-* ISM surface s = G [x - x(0) - int_0^t (A + B K) x dt] (Eq. 21, with NOTES.md item 5);
+* ISM surface s = G [x - x(0) - int_0^t (A + B K) x dt] (Eq. 21, with docs/paper-notes.md#item-5);
 * manifolds: ``projection`` G = B^T (classic ISM), ``output`` G = C (A + B K)^-1 (Eq. 27),
   or an explicit matrix;
 * sliding laws: ``second_order`` (Eq. 23) u1 = (GB)^-1 int u1s, u1s = -alpha sign(s' +
@@ -81,7 +81,7 @@ def theorem2_residual(sys: ErrorSystem, K: np.ndarray, G: np.ndarray, norm: int 
 
     ``norm`` is passed to :func:`numpy.linalg.norm`: 2 (default) is the worst-direction
     gain from a constant disturbance to the steady output; ``"fro"`` the Frobenius norm
-    (the value NOTES.md quotes, ~0.65 for G = B^T with the PP gain, sqrt(3) x 679/1800).
+    (the value docs/paper-notes.md#fact-theorem2-residual quotes, ~0.65 for G = B^T with the PP gain, sqrt(3) x 679/1800).
     Zero (to rounding) for the output manifold of Eq. (27).
     """
     Acl = sys.A + sys.B @ K

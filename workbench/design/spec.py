@@ -72,7 +72,7 @@ class LqrSpec(Frozen):
 
 
 class HinfSpec(Frozen):
-    """H-infinity state feedback by LMI (Sec. 4.1.4; NOTES.md): z = [Q e; sqrt(R) u]."""
+    """H-infinity state feedback by LMI (Sec. 4.1.4; docs/paper-notes.md#fact-hinf-gain): z = [Q e; sqrt(R) u]."""
 
     method: Literal["hinf"]
     Q: Vector = Field(description="output weight on e, r diagonal entries per axis (state weight Q^2)")

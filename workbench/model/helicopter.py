@@ -8,7 +8,7 @@ The rigid body, Eqs. (1)-(11):
     omega' = -J^-1 (omega x J omega) + A omega + B u + Delta_M       (11)
 
 with R(Theta) of Eq. (6) (Z-Y-X Euler angles, body to earth), J of Eq. (5), and ``w`` the
-third (down) component of the earth-frame velocity V (NOTES.md). The flapping / servo lag of
+third (down) component of the earth-frame velocity V (docs/paper-notes.md#open-thrust-w). The flapping / servo lag of
 Eq. (38) adds the applied cyclics as states:
 
     tau_f dbar_lon' = -tau_f q - dbar_lon + delta_lon
@@ -116,7 +116,7 @@ def euler_rate_matrix(Theta):
 
 
 def _thrust(V, col, prm):
-    """T_m = m (g - Z_w w - Z_col delta_col), w the third component of V (NOTES.md)."""
+    """T_m = m (g - Z_w w - Z_col delta_col), w the third component of V (docs/paper-notes.md#open-thrust-w)."""
     return prm["mass"] * (prm["gravity"] - prm["Z_w"] * V[2] - prm["Z_col"] * col)
 
 
@@ -294,7 +294,7 @@ class HeliModel:
         )
 
     def hover_state(self, psi: float = 0.0) -> np.ndarray:
-        """Hover at the origin with heading ``psi``; flapping states zero (NOTES.md)."""
+        """Hover at the origin with heading ``psi``; flapping states zero (docs/paper-notes.md#open-initial-state)."""
         x = np.zeros(self.nx)
         x[sig.PSI] = psi
         return x

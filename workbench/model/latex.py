@@ -20,7 +20,7 @@ def drift_expressions(fl: FeedbackLinearization):
 
     The CasADi expressions are translated instruction by instruction (``to_sympy``) and
     brought to a normal form in ``S_a = sin a``, ``C_a = cos a``. Used by
-    ``workbench inspect --latex``; compare with Eqs. (15) and (17) (NOTES.md item 3: the
+    ``workbench inspect --latex``; compare with Eqs. (15) and (17) (docs/paper-notes.md#item-3: the
     paper's f_psi_e also contains the M_theta term that here belongs to u_psi).
     """
     xi_syms = sp.symbols(r"x y z u v w phi theta psi p q r T_m \dot{T}_m")

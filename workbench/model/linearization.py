@@ -22,7 +22,7 @@ rebuilt and CasADi differentiates it:
 
 Convention on the yaw drift: here ``f_psi_e = L_f^2 psi - psi_d''`` is the pure drift and
 ``u_psi = D_psi v`` contains every input term. The paper moves the ``M_theta`` term of
-``D_psi`` into ``f_psi_e`` (Eq. 17, corrected in NOTES.md item 3) and keeps
+``D_psi`` into ``f_psi_e`` (Eq. 17, corrected in docs/paper-notes.md#item-3) and keeps
 ``u_psi = (C_phi / C_theta) M_psi``. Both give the same closed loop; the tests check the
 paper's form from these Functions.
 

@@ -145,7 +145,7 @@ def write_study_report(study_result, out_dir: str | Path, *, series_every: int =
         rms_rows=rms_rows,
         table2_note=(
             "Table 2 of the paper is shown for comparison only: the model is implemented literally "
-            "(NOTES.md), not tuned to reproduce it; the paper gives neither its final time, its sample "
+            "(docs/paper-notes.md#open-literal-model), not tuned to reproduce it; the paper gives neither its final time, its sample "
             "time nor its wind realisation."
         ),
         metric_header=["design", *keys],

@@ -153,7 +153,7 @@ class ClosedLoop:
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         """``(x0, ctrl_state0)``: hover trim at the origin (T_m = m g, T_m' = 0, flapping
-        states at rest; NOTES.md), and the controller's initial state (copies)."""
+        states at rest; docs/paper-notes.md#open-initial-state), and the controller's initial state (copies)."""
         return self._initial[0].copy(), self._initial[1].copy()
 
     # ------------------------------------------------------------------ Functions

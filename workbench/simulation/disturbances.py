@@ -7,7 +7,7 @@ frame, as a constant "model uncertainty" matrix acting on the state plus the win
 
 with ``Delta`` (6x9, :data:`PAPER_DELTA`) and ``B_wind = m * B_WIND_UNIT`` (6x2). The model
 of :mod:`workbench.model` takes the disturbances as accelerations, as Eqs. (10)-(11) define
-them (NOTES.md, "Where the paper is silent")::
+them (docs/paper-notes.md#open-disturbance-frames)::
 
     Delta_F = R(Theta) F_Delta / m      (earth frame, m/s^2)
     Delta_M = J^-1 M_Delta              (body frame, rad/s^2)
@@ -64,7 +64,7 @@ def _readonly(a) -> np.ndarray:
 
 #: Delta of Eq. (37), Jiang, Lin & Song (2019), Sec. 4 (printed after Eq. (37)); 6x9,
 #: rows [F_Delta (3); M_Delta (3)], columns [V (3), Theta (3), omega (3)]. The entry
-#: printed "0165" (row 3, column 2) is 0.165 (NOTES.md item 6).
+#: printed "0165" (row 3, column 2) is 0.165 (docs/paper-notes.md#item-6).
 PAPER_DELTA = _readonly([
     [-0.239, 0.164, -0.055, 0.456, 0.013, -0.362, -0.096, 0.071, -0.185],
     [0.203, 0.351, 0.419, 0.351, -0.135, 0.342, 0.491, -0.359, -0.387],

@@ -23,7 +23,7 @@ the derivative of a jump is zero on both sides and the Dirac impulse at the jump
 dropped (sympy's ``DiracDelta`` translates to 0). A step reference therefore has zero
 derivatives although its true derivative is infinite at the step, and the tracking error
 ``e_P1`` jumps there; the literal Eq. (39) has a velocity jump at ``t = 7 s``
-(NOTES.md: 10 * 4 pi / 23 ~ 5.46 m/s in y) that no derivative entry reports.
+(docs/paper-notes.md#fact-reference-jump: 10 * 4 pi / 23 ~ 5.46 m/s in y) that no derivative entry reports.
 """
 
 from __future__ import annotations
@@ -261,7 +261,7 @@ def figure_eight(
 
     The defaults are the paper's (7 s, 23 s, 20 m, 10 m, -7 m, 0.3 1/s). The derivatives
     are piecewise (``if_else(t <= t_s, ...)``): the position is continuous at ``t_s`` but
-    the velocity jumps by ``y_amp 4 pi / T`` (5.46 m/s, NOTES.md) in y, and higher
+    the velocity jumps by ``y_amp 4 pi / T`` (5.46 m/s, docs/paper-notes.md#fact-reference-jump) in y, and higher
     derivatives jump too (``x_amp (2 pi/T)^2`` in x'', ...).
 
     Parameters

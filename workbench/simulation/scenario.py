@@ -45,7 +45,7 @@ class Scenario:
         A :mod:`workbench.simulation.references` trajectory (``.function()``: t -> ref (18)); default
         Eq. (39), :func:`~workbench.simulation.references.figure_eight`.
     duration : float
-        Final time, s (default 30 s: take-off plus one 23 s figure-8; NOTES.md). Must be a
+        Final time, s (default 30 s: take-off plus one 23 s figure-8; docs/paper-notes.md#open-duration-sample-time). Must be a
         whole number of sample times.
     sample_time : float or None
         Controller sample time Ts, s. ``None`` (default): the design's own. Otherwise it

@@ -27,7 +27,7 @@ inequalities its largest ``X`` is the anti-stabilising solution of the X-equatio
 ``Y = -R^-1 (gamma B' + S' X)``, i.e. ``K = Y X^-1 = -R^-1 (B' Pr + S')``: the central
 gain. This is what the paper prints: for Eq. (29) with ``Bw = [0; I3; 0; 0]``,
 ``z = [Q e; u]``, ``Q = kron(diag(100, 100, 50, 30), I3)`` and ``gamma = 91.124`` it gives
-``K = -[865.2, 1576.7, 654.7, 50.09]`` per axis (misprint 7 of NOTES.md: the paper prints
+``K = -[865.2, 1576.7, 654.7, 50.09]`` per axis (misprint 7, docs/paper-notes.md#item-7: the paper prints
 the entries positive), within 0.03 % of the printed ``[865, 1576.4, 654.5, 50.1]``.
 
 Minimum gamma (``gamma=None``): stage 1 minimises gamma subject to (BRL); stage 2 extracts
