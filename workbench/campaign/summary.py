@@ -1,4 +1,7 @@
 """Statistics of a campaign: per-design medians, quantiles and bootstrap intervals.
+
+In a notebook a :class:`CampaignResult` shows as one line or as its ranking table
+(``_repr_html_``), and :meth:`CampaignResult.to_dataframe` gives its rows (the columns of ``samples.csv``).
 """
 
 from __future__ import annotations
@@ -6,11 +9,13 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from html import escape
 from pathlib import Path
 
 import numpy as np
 
 from ..study.loading import Study
+from .rows import ROW_FIELDS
 
 __all__ = [
     "CampaignResult",
@@ -72,7 +77,7 @@ def summarise(rows: Iterable[dict], order: Sequence[str], *, seed: int = 0) -> l
     return out
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class CampaignResult:
     """The rows of a campaign (sorted by sample, then design) and their summaries."""
 
@@ -93,6 +98,37 @@ class CampaignResult:
     def ranking(self) -> list[DesignSummary]:
         """Designs ordered by failure rate, then median RMS."""
         return sorted(self.summaries(), key=lambda s: (s.failure_rate, s.median if math.isfinite(s.median) else math.inf))
+
+    def __repr__(self) -> str:
+        failures = sum(bool(r.get("diverged")) for r in self.rows)
+        return (f"CampaignResult({self.study.name!r}, {self.samples} samples x {len(self.designs)} designs, "
+                f"seed {self.seed}, {len(self.rows)} rows, {failures} diverged or failed)")
+
+    def _repr_html_(self) -> str:
+        """The ranking of :meth:`to_text`: median RMS with its bootstrap interval, p95, failures."""
+        head = ("rank", "design", "median RMS [m]", "95% CI [m]", "p95 [m]", "failures", "worst sample")
+        rows = [(i, s.design, f"{s.median:.4g}", f"[{s.median_ci[0]:.4g}, {s.median_ci[1]:.4g}]",
+                 f"{s.percentiles['p95']:.4g}", f"{s.failures}/{s.samples}", s.worst_sample)
+                for i, s in enumerate(self.ranking(), 1)]
+        th = "".join(f"<th>{escape(h)}</th>" for h in head)
+        body = "".join("<tr>" + "".join(f"<td>{escape(str(c))}</td>" for c in r) + "</tr>" for r in rows)
+        title = f"Campaign <b>{escape(self.study.name)}</b>: {self.samples} samples x {len(self.designs)} designs, seed {self.seed}"
+        return f"<div>{title}<table><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table></div>"
+
+    def to_dataframe(self):
+        """The rows, one per sample and design, sorted as in ``samples.csv``.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns :data:`workbench.campaign.rows.ROW_FIELDS`, named as in ``samples.csv``
+            (``sample``, ``design``, ``rms_position_error`` in m, ..., ``mass_factor``), so
+            that the frame and ``pandas.read_csv`` of that file agree; None is NaN.
+        """
+        # pandas is needed only here (see workbench.simulation.SimResult.to_dataframe)
+        import pandas as pd
+
+        return pd.DataFrame([{k: r.get(k) for k in ROW_FIELDS} for r in self.rows], columns=list(ROW_FIELDS))
 
     def to_text(self) -> str:
         lines = [f"campaign: {self.samples} samples x {len(self.designs)} designs, seed {self.seed}",

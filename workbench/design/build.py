@@ -2,16 +2,24 @@
 
 :func:`load_design` reads a file and returns a :class:`Design`: the synthesised gains,
 the manifolds, the laws, and the :class:`~workbench.design.controller.Controller`.
+
+In a notebook a :class:`Design` shows as one line (``repr``) or a small table
+(``_repr_html_``), and gives the linear closed loops of its error subsystems as
+python-control ``StateSpace`` objects (:meth:`Design.closed_loop`): the nominal loop
+x' = (A + B K) x + B_d d of Eq. (20), and for ISM the ideal sliding motion
+x' = (A + B K) x + (I - B (G B)^-1 G) B_d d of Eqs. (24)-(26).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from html import escape
 from os import PathLike
 from pathlib import Path
 from typing import Any, Literal
 
+import control
 import numpy as np
 
 from ..errors import ConfigError, DesignError, SynthesisError
@@ -44,9 +52,48 @@ __all__ = [
 
 
 # ----------------------------------------------------------------------------- results
-@dataclass(frozen=True)
+#: How a nominal method reads in a summary; an explicit ``K`` reads "explicit gain".
+_METHOD_WORDS = {"pole_placement": "pole_placement", "lqr": "lqr", "hinf": "hinf", "gain": "explicit gain"}
+
+
+def _table(header, rows) -> str:
+    """A small HTML table; every cell is text, escaped."""
+    head = "".join(f"<th>{escape(str(h))}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{escape(str(c))}</td>" for c in r) + "</tr>" for r in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _eigenvalues(M: np.ndarray) -> str:
+    eig = sorted(np.linalg.eigvals(M), key=lambda z: (z.real, z.imag))
+    return ", ".join(f"{z.real:.4g}{z.imag:+.3g}j" if abs(z.imag) > 1e-9 else f"{z.real:.4g}" for z in eig)
+
+
+@dataclass(frozen=True, repr=False)
 class ChannelDesign:
-    """The designed law of one error subsystem."""
+    """The designed law of one error subsystem.
+
+    Attributes
+    ----------
+    system : ErrorSystem
+        The error subsystem x' = A x + B u + B_d d, y = C x (Eq. 29 or 30).
+    kind : {"nominal", "ism", "backstepping"}
+    law : ErrorLaw
+        The discrete-time law the controller runs.
+    K : ndarray (m, n) or None
+        The nominal gain u0 = K x (Eq. 20); None for backstepping.
+    gain : GainResult or None
+        The synthesis and its evidence (None for an explicit gain or backstepping).
+    G : ndarray (m, n) or None
+        The ISM manifold of Eq. (21) (ISM only).
+    manifold : {"projection", "output", "matrix", None}
+    sliding_law : SecondOrderLaw or BoundaryLayerLaw or None
+    disturbance_rate_bound : float
+        C_d of Theorem 1.
+    synthesis_spec : object
+        The ``nominal`` section of the design file.
+    hinf_plant : tuple or None
+        (B_w, C_z, D_z) of an H-infinity synthesis.
+    """
 
     system: ErrorSystem
     kind: Literal["nominal", "ism", "backstepping"]
@@ -60,10 +107,97 @@ class ChannelDesign:
     synthesis_spec: Any = None
     hinf_plant: tuple | None = None  # (Bw, Cz, Dz) of an H-inf synthesis
 
+    @property
+    def summary(self) -> str:
+        """The law in words: the nominal method (or ``explicit gain``, or ``backstepping``),
+        then the manifold and the sliding law of an ISM, e.g.
+        ``pole_placement + output ISM (second_order)``."""
+        if self.kind == "backstepping":
+            return "backstepping"
+        method = getattr(self.synthesis_spec, "method", None)
+        words = _METHOD_WORDS.get(method, "explicit gain" if method is None else str(method))
+        if self.kind == "ism":
+            words += f" + {self.manifold} ISM ({self.sliding_law.kind})"
+        return words
 
-@dataclass(frozen=True)
+    def __repr__(self) -> str:
+        return f"ChannelDesign({self.system.name!r}, {self.summary}, n={self.system.n}, m={self.system.m})"
+
+    def closed_loop(self, *, sliding: bool = False, name: str | None = None) -> control.StateSpace:
+        """The linear closed loop of this error subsystem, input d, output y = C x.
+
+        Parameters
+        ----------
+        sliding : bool
+            False: the nominal loop x' = (A + B K) x + B_d d (u = u0 = K x, Eq. 20; for ISM
+            the loop without u1, i.e. off the manifold's equivalent control). True (ISM
+            only): the ideal sliding motion, where u1 is the equivalent control
+            u1_eq = -(G B)^-1 G B_d d that keeps s' = 0 (Eqs. 24-26), so
+            x' = (A + B K) x + (I - B (G B)^-1 G) B_d d. With the output manifold
+            G = C (A + B K)^-1 of Eq. (27) its DC gain from d to y is zero (Theorem 2).
+        name : str, optional
+            The system's name; default ``<system>_nominal`` or ``<system>_sliding``.
+
+        Returns
+        -------
+        control.StateSpace
+            States named as the error coordinates, inputs as the disturbances
+            (``Delta_F[x]``, ``M_p[x]``, ... or ``M_psi``), outputs as the error coordinates
+            that C picks (``e_P1x``, ...).
+
+        Raises
+        ------
+        DesignError
+            For backstepping (BSDO), whose loop with its observers is not a static gain
+            A + B K; for ``sliding=True`` on a channel without ISM.
+        """
+        sys = self.system
+        if self.kind == "backstepping":
+            raise DesignError(
+                f"{sys.name}: a backstepping (BSDO) channel has no linear closed loop A + B K to give "
+                "(its virtual controls and observers are a dynamic law, Sec. 4.1.6)"
+            )
+        if sliding and self.kind != "ism":
+            raise DesignError(f"{sys.name}: sliding=True needs an ISM channel; this one is {self.summary}")
+        Acl = sys.A + sys.B @ self.K
+        Bd = sys.Bd
+        if sliding:
+            Bd = (np.eye(sys.n) - sys.B @ np.linalg.solve(self.G @ sys.B, self.G)) @ sys.Bd  # Eq. (26)
+        outputs = [
+            sys.state_names[int(np.argmax(row))] if np.count_nonzero(row) == 1 and row.max() == 1 else f"y[{i}]"
+            for i, row in enumerate(sys.C)
+        ]
+        return control.ss(
+            Acl, Bd, sys.C, np.zeros((sys.C.shape[0], Bd.shape[1])),
+            inputs=list(sys.disturbance_names), states=list(sys.state_names), outputs=outputs,
+            name=name or f"{sys.name}_{'sliding' if sliding else 'nominal'}",
+        )
+
+    def _html_row(self, channel: str) -> tuple:
+        if self.kind == "backstepping":
+            loop = "gains " + ", ".join(f"{k:g}" for k in self.law.gains) + f"; k_f = {self.law.k_f:g}"
+        else:
+            loop = _eigenvalues(self.system.A + self.system.B @ self.K)
+        return (channel, self.summary, f"{self.system.n} x {self.system.m}", loop)
+
+
+@dataclass(frozen=True, repr=False)
 class Design:
-    """A design built from its file: gains, manifolds, laws, and the controller."""
+    """A design built from its file: gains, manifolds, laws, and the controller.
+
+    Attributes
+    ----------
+    spec : DesignSpec
+        The design file, validated.
+    airframe : Airframe
+    systems : ErrorSystems
+        The error subsystems (29)-(30).
+    linearization : FeedbackLinearization
+    position, yaw : ChannelDesign
+        The designed law of each error subsystem.
+    source : str or None
+        The design file (for messages).
+    """
 
     spec: DesignSpec
     airframe: Airframe
@@ -80,6 +214,41 @@ class Design:
     @property
     def sample_time(self) -> float:
         return self.spec.sample_time
+
+    def __repr__(self) -> str:
+        return (f"Design({self.name!r}, airframe={self.airframe.name!r}, Ts={self.sample_time:g}, "
+                f"position={self.position.summary}, yaw={self.yaw.summary})")
+
+    def _repr_html_(self) -> str:
+        title = f"Design <b>{escape(self.name)}</b> (airframe {escape(self.airframe.name)}, Ts = {self.sample_time:g} s)"
+        desc = f"<br>{escape(self.spec.description)}" if self.spec.description else ""
+        rows = [self.position._html_row("position"), self.yaw._html_row("yaw")]
+        return f"<div>{title}{desc}" + _table(("channel", "law", "n x m", "closed loop: eig(A + B K), or the BSDO gains"), rows) + "</div>"
+
+    def channel(self, channel: str) -> ChannelDesign:
+        """The :class:`ChannelDesign` named ``"position"`` or ``"yaw"``."""
+        if channel not in ("position", "yaw"):
+            raise ConfigError(f"channel: expected 'position' or 'yaw', found {channel!r:.40}")
+        return getattr(self, channel)
+
+    def closed_loop(self, channel: str, *, sliding: bool = False) -> control.StateSpace:
+        """The linear closed loop of one error subsystem (:meth:`ChannelDesign.closed_loop`).
+
+        Parameters
+        ----------
+        channel : {"position", "yaw"}
+        sliding : bool
+            False: x' = (A + B K) x + B_d d, y = C x (Eq. 20 with u = K x). True (ISM
+            channels): the ideal sliding motion x' = (A + B K) x + (I - B (G B)^-1 G) B_d d
+            (Eqs. 24-26); zero DC gain from d to y for the output manifold (Eq. 27,
+            Theorem 2).
+
+        Raises
+        ------
+        DesignError
+            A backstepping (BSDO) channel, or ``sliding=True`` without ISM.
+        """
+        return self.channel(channel).closed_loop(sliding=sliding, name=f"{self.name}_{channel}_{'sliding' if sliding else 'nominal'}")
 
     @cached_property
     def controller(self) -> Controller:

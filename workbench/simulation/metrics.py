@@ -18,12 +18,17 @@ paper's).
 
 A diverged run is measured on its samples before the divergence sample only, and the
 metrics carry the flag, the time and the reason.
+
+In a notebook :class:`Metrics` shows as one line with the main numbers, or as a table
+(``_repr_html_``); :meth:`Metrics.flat` and :meth:`Metrics.to_dataframe` give one row with
+the columns named with their units.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from html import escape
 
 import numpy as np
 
@@ -32,7 +37,21 @@ from ..model.helicopter import COMMAND_NAMES
 __all__ = ["Metrics", "compute_metrics"]
 
 
-@dataclass(frozen=True)
+#: Unit of each index of :class:`Metrics` (commands u_c are angles, rad; Sec. 2).
+_UNITS = {
+    "rms_position_error": "m", "rms_position_error_axes": "m", "rms_position_error_window": "m",
+    "window_start": "s", "max_position_error": "m", "final_position_error": "m",
+    "rms_yaw_error": "rad", "max_yaw_error": "rad", "rms_control": "rad", "rms_control_total": "rad",
+    "chattering": "rad", "chattering_total": "rad", "saturation_fraction": "-", "samples": "-",
+    "duration": "s", "divergence_time": "s",
+}
+
+
+def _number(v) -> str:
+    return "-" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
+@dataclass(frozen=True, repr=False)
 class Metrics:
     """Indices of one run (floats; NaN when not computable, e.g. no valid sample).
 
@@ -98,6 +117,56 @@ class Metrics:
         """Plain data (tuples as lists)."""
         d = asdict(self)
         return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+    def flat(self) -> dict:
+        """One flat row: each index named with its unit (``"rms_position_error [m]"``), the
+        per-axis and per-channel tuples split (``"rms_position_error_x [m]"``,
+        ``"chattering_col [rad]"``, ...); ``design`` and the divergence flag and reason
+        without a unit."""
+        out: dict = {}
+        for k, v in asdict(self).items():
+            if k == "design":
+                continue
+            unit = _UNITS.get(k)
+            if isinstance(v, tuple):
+                parts = "xyz" if k == "rms_position_error_axes" else self.command_names
+                base = "rms_position_error" if k == "rms_position_error_axes" else k
+                out.update({f"{base}_{p} [{unit}]": x for p, x in zip(parts, v)})
+            elif k == "divergence_time":
+                out[f"{k} [{unit}]"] = math.nan if v is None else v
+            else:
+                out[k if unit is None else f"{k} [{unit}]"] = v
+        return out
+
+    def to_dataframe(self):
+        """One row (index ``design``) with the columns of :meth:`flat`.
+
+        Returns
+        -------
+        pandas.DataFrame
+        """
+        # pandas is needed only here (see SimResult.to_dataframe)
+        import pandas as pd
+
+        return pd.DataFrame([self.flat()], index=pd.Index([self.design], name="design"))
+
+    def _divergence_words(self) -> str:
+        if not self.diverged:
+            return "not diverged"
+        return f"diverged at t={self.divergence_time:g} s" if self.divergence_time is not None else "diverged"
+
+    def __repr__(self) -> str:
+        return (f"Metrics({self.design!r}, rms={self.rms_position_error:.4g} m, "
+                f"rms_window={self.rms_position_error_window:.4g} m (t >= {self.window_start:g} s), "
+                f"max={self.max_position_error:.4g} m, rms_yaw={self.rms_yaw_error:.4g} rad, "
+                f"chattering={self.chattering_total:.4g} rad, samples={self.samples}, {self._divergence_words()})")
+
+    def _repr_html_(self) -> str:
+        rows = "".join(
+            f"<tr><th>{escape(k)}</th><td>{escape(_number(v))}</td></tr>"
+            for k, v in [("design", self.design), *self.flat().items()]
+        )
+        return f"<table><caption>Metrics</caption><tbody>{rows}</tbody></table>"
 
 
 def _rms(a: np.ndarray, axis=None) -> float | np.ndarray:

@@ -1,4 +1,9 @@
-"""One closed-loop run as a result object, and its CSV and MAT exports.
+"""One closed-loop run as a result object, and its CSV, MAT and pandas exports.
+
+In a notebook a :class:`SimResult` shows as one line (design, samples, Ts, divergence) or
+as a summary table with its metrics (``_repr_html_``); :meth:`SimResult.to_dataframe`
+gives one row per sample time with the columns named with their units, taken from
+:mod:`workbench.signals` (:func:`column_unit`).
 """
 
 from __future__ import annotations
@@ -8,16 +13,19 @@ import json
 import math
 import numbers
 from dataclasses import dataclass, field
+from html import escape
 from os import PathLike
 
 import numpy as np
 
 from .. import signals as sig
 from ..config import check_int
+from .metrics import compute_metrics
 
 __all__ = [
     "REF_NAMES",
     "SimResult",
+    "column_unit",
 ]
 
 
@@ -25,8 +33,57 @@ __all__ = [
 REF_NAMES: tuple[str, ...] = sig.REFERENCE.names
 
 
+#: Units of the controller-state entries that have one (the dynamic extension of the
+#: thrust, Sec. 2.2: T_m in N, its rate in N/s); the laws' own states are "-".
+_CONTROLLER_UNITS = {"T_m": "N", "T_m_dot": "N/s", "started": "-"}
+_LAYOUT_UNITS = {
+    **dict(zip(sig.STATE.names, sig.STATE.units)),
+    **dict(zip(sig.REFERENCE.names, sig.REFERENCE.units)),
+    **{f"u_{n}": u for n, u in zip(sig.COMMAND.names, sig.COMMAND.units)},
+    **dict(zip(sig.WIND.names, sig.WIND.units)),
+}
+
+
+def _derivative_unit(base: str, k: int) -> str:
+    """The unit of the k-th time derivative of a quantity in ``base`` (m -> m/s, m/s^2 ...)."""
+    return base if k == 0 else f"{base}/s" if k == 1 else f"{base}/s^{k}"
+
+
+def column_unit(name: str, *, position_degree: int = 4, yaw_degree: int = 2) -> str:
+    """The unit of a column of :meth:`SimResult.to_dataframe` (and of the CSV of ``to_csv``).
+
+    State, reference, command (``u_col`` ...) and wind columns take theirs from the
+    layouts of :mod:`workbench.signals`. The aux output (:func:`workbench.signals.aux_names`)
+    is derived from its meaning: e_Pk is the (k-1)-th derivative of the position error, m/s^(k-1)
+    (Eq. 12); e_psik that of the yaw error, rad/s^(k-1) (Eq. 16); u_P and u_psi are the
+    virtual inputs of the chains, the ``position_degree``-th (4) derivative of position,
+    m/s^4, and the ``yaw_degree``-th (2) of yaw, rad/s^2 (Eqs. 29-30). The sliding
+    variables s have the unit of G e, which depends on the manifold (m/s^3 for G = B^T,
+    m s for G = C (A+BK)^-1, Eq. 27): "-". The controller state ``ctrl_T_m`` is in N,
+    ``ctrl_T_m_dot`` in N/s; the laws' own states, ``status`` and ``health`` are "-".
+    """
+    if name in _LAYOUT_UNITS:
+        return _LAYOUT_UNITS[name]
+    if name.startswith("ctrl_"):
+        return _CONTROLLER_UNITS.get(name[len("ctrl_"):], "-")
+    for prefix, base in (("e_P", "m"), ("e_psi", "rad")):
+        level = name[len(prefix):].rstrip("xyz")
+        if name.startswith(prefix) and level.isdigit():
+            return _derivative_unit(base, int(level) - 1)
+    if name.startswith("u_P["):
+        return _derivative_unit("m", position_degree)
+    if name == "u_psi":
+        return _derivative_unit("rad", yaw_degree)
+    return "-"
+
+
+def _html_table(rows) -> str:
+    body = "".join(f"<tr><th>{escape(str(k))}</th><td>{escape(str(v))}</td></tr>" for k, v in rows)
+    return f"<table><tbody>{body}</tbody></table>"
+
+
 # =============================================================================== result
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class SimResult:
     """One closed-loop run, sampled at the controller's sample times.
 
@@ -148,6 +205,53 @@ class SimResult:
         """psi - psi_d wrapped to [-pi, pi) (N+1,), rad (e_psi1 of Eq. 16)."""
         e = self.x[:, sig.PSI] - self.ref[:, sig.REF_PSI]
         return (e + np.pi) % (2.0 * np.pi) - np.pi
+
+    # ------------------------------------------------------------------ notebook
+    def _divergence_words(self) -> str:
+        if not self.diverged:
+            return "not diverged"
+        reason = f" ({self.divergence_reason})" if self.divergence_reason else ""
+        return f"diverged at t={self.divergence_time:g} s{reason}"
+
+    def __repr__(self) -> str:
+        return (f"SimResult({self.design!r}, N={self.n_steps} samples, Ts={self.sample_time:g}, "
+                f"t=0..{self.t[-1]:g} s, {self._divergence_words()})")
+
+    def _repr_html_(self) -> str:
+        """The run in a table: design, samples, divergence, and its :class:`Metrics`."""
+        m = compute_metrics(self)
+        ref = self.settings.get("reference", "-")
+        rows = [
+            ("design", self.design),
+            ("samples", f"N = {self.n_steps} of Ts = {self.sample_time:g} s (t = 0 .. {self.t[-1]:g} s)"),
+            ("reference", ref.get("name", "-") if isinstance(ref, dict) else ref),
+            ("backend", self.settings.get("backend", "-")),
+            ("divergence", self._divergence_words()),
+        ]
+        return f"<div>SimResult<br>{_html_table(rows)}{m._repr_html_()}</div>"
+
+    def to_dataframe(self):
+        """One row per sample time (N+1 rows), columns named with their units.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Index ``"t [s]"``; columns ``"x [m]"``, ..., ``"ref_x [m]"``, ...,
+            ``"u_col [rad]"``, ..., the aux output (``"e_P1x [m]"``, ``"s_P[0] [-]"``, ...),
+            ``"wind_x [m/s]"``, ``"status [-]"``, ``"health [-]"`` and the controller state
+            (``"ctrl_T_m [N]"``, ...), in the order of :meth:`to_csv`; units from
+            :func:`column_unit`. Per-step columns (u, aux, wind, status, health) are NaN in
+            the last row.
+        """
+        # pandas is needed only here; importing it on first use keeps it out of every
+        # simulation and campaign worker that never builds a frame
+        import pandas as pd
+
+        names, data = self._columns()
+        degree_P = sum(1 for n in self.aux_names if n.startswith("e_P") and n.endswith("x"))
+        degree_psi = sum(1 for n in self.aux_names if n.startswith("e_psi"))
+        labels = [f"{n} [{column_unit(n, position_degree=degree_P, yaw_degree=degree_psi)}]" for n in names[1:]]
+        return pd.DataFrame(data[:, 1:], columns=labels, index=pd.Index(data[:, 0], name="t [s]"))
 
     # ------------------------------------------------------------------ export
     def _columns(self) -> tuple[list[str], np.ndarray]:

@@ -1,4 +1,8 @@
 """Running a study: build, verify and simulate each design; a failure is an entry, never a stop.
+
+In a notebook a :class:`StudyResult` and its :class:`StudyEntry` objects show as one line
+each, the result as a table per design (``_repr_html_``), and
+:meth:`StudyResult.to_dataframe` gives one row per design with its metrics.
 """
 
 from __future__ import annotations
@@ -7,6 +11,7 @@ import math
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from html import escape
 from os import PathLike
 from pathlib import Path
 
@@ -30,7 +35,11 @@ __all__ = [
 
 
 # ----------------------------------------------------------------------------- results
-@dataclass(frozen=True, eq=False)
+def _cell(v) -> str:
+    return f"{v:.4g}" if isinstance(v, float) and math.isfinite(v) else "-" if v is None or isinstance(v, float) else str(v)
+
+
+@dataclass(frozen=True, eq=False, repr=False)
 class StudyEntry:
     """One design of a study: what was built, checked and simulated, or why not.
 
@@ -78,6 +87,24 @@ class StudyEntry:
     def diverged(self) -> bool:
         return self.result is not None and self.result.diverged
 
+    @property
+    def status(self) -> str:
+        """``ok``, ``diverged at t s``, or ``FAILED (stage): the error's first line``."""
+        if self.error:
+            return f"FAILED ({self.error_stage}): {self.error.splitlines()[0][:80]}"
+        if self.diverged:
+            return f"diverged at {self.result.divergence_time:.3f} s"
+        return "ok"
+
+    def __repr__(self) -> str:
+        parts = [f"{self.index}", repr(self.name)]
+        if self.metrics is not None:
+            parts.append(f"rms={self.metrics.rms_position_error:.4g} m")
+        if self.verification is not None:
+            parts.append("verified" if self.verification.passed else "verification FAILED")
+        parts.append(self.status)
+        return f"StudyEntry({', '.join(parts)})"
+
     def row(self) -> dict:
         """One row of the comparison table (plain data)."""
         m = self.metrics
@@ -95,7 +122,7 @@ class StudyEntry:
         }
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class StudyResult:
     """All entries of a run study, in the study's order."""
 
@@ -130,15 +157,55 @@ class StudyResult:
 
         for e in self.entries:
             r = e.row()
-            if e.error:
-                status = f"FAILED ({e.error_stage}): {e.error.splitlines()[0][:80]}"
-            elif r["diverged"]:
-                status = f"diverged at {r['divergence_time']:.3f} s"
-            else:
-                status = "ok"
             lines.append(f"{e.name:<24}{f(r['published_rms'])}{f(r['rms'])}{f(r['rms_window'])}"
-                         f"{f(r['max_error'])}  {status}")
+                         f"{f(r['max_error'])}  {e.status}")
         return "\n".join(lines)
+
+    def _counts(self) -> str:
+        failed = sum(e.error is not None for e in self.entries)
+        diverged = sum(e.diverged for e in self.entries)
+        ok = len(self.entries) - failed - diverged
+        return f"{len(self.entries)} designs: {ok} ok, {diverged} diverged, {failed} failed"
+
+    def __repr__(self) -> str:
+        return f"StudyResult({self.study.name!r}, {self._counts()})"
+
+    def _repr_html_(self) -> str:
+        """The comparison table: one row per design (Table 2's RMS beside the run's)."""
+        head = ("design", "Table 2 [m]", "RMS [m]", "RMS window [m]", "max [m]", "verified", "status")
+        rows = [
+            (e.name, r["published_rms"], r["rms"], r["rms_window"], r["max_error"], r["verified"], e.status)
+            for e, r in ((e, e.row()) for e in self.entries)
+        ]
+        th = "".join(f"<th>{escape(h)}</th>" for h in head)
+        body = "".join("<tr>" + "".join(f"<td>{escape(_cell(c))}</td>" for c in r) + "</tr>" for r in rows)
+        return (f"<div>Study <b>{escape(self.study.name)}</b>: {escape(self._counts())}"
+                f"<table><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table></div>")
+
+    def to_dataframe(self):
+        """One row per design (index ``design``), in the study's order.
+
+        Returns
+        -------
+        pandas.DataFrame
+            Columns ``published_rms [m]`` (Table 2, NaN if the study gives none),
+            ``verified``, ``status``, ``error``, then the metrics of
+            :meth:`workbench.simulation.Metrics.flat` (``rms_position_error [m]``, ...; NaN
+            for a design that has no result).
+        """
+        # pandas is needed only here (see workbench.simulation.SimResult.to_dataframe)
+        import pandas as pd
+
+        rows = []
+        for e in self.entries:
+            row = {
+                "published_rms [m]": math.nan if e.published_rms is None else e.published_rms,
+                "verified": None if e.verification is None else e.verification.passed,
+                "status": e.status,
+                "error": e.error,
+            }
+            rows.append(row | ({} if e.metrics is None else e.metrics.flat()))
+        return pd.DataFrame(rows, index=pd.Index([e.name for e in self.entries], name="design"))
 
     def to_dict(self) -> dict:
         """Study settings, the table, and per design its verification and metrics."""

@@ -19,12 +19,17 @@ Checks, per error subsystem (position, Eq. 29; yaw, Eq. 30):
   the loop that runs with ISM, the sliding motion of Eq. (26): with the output manifold
   the equivalent control reshapes the disturbance path, so the LMI's bound does not carry
   over.
+
+In a notebook a :class:`Verification` shows as one line (its verdict and counts) or as the
+checks table with value, threshold and verdict (``_repr_html_``).
 """
 
 from __future__ import annotations
 
 import json
+from collections import Counter
 from dataclasses import asdict, dataclass, field
+from html import escape
 
 import casadi as ca
 import numpy as np
@@ -53,9 +58,18 @@ class Check:
         return {True: "pass", False: "FAIL", None: "info"}[self.passed]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Verification:
-    """All checks of one design."""
+    """All checks of one design.
+
+    Attributes
+    ----------
+    design : str
+    sample_time : float
+        The design's Ts, s.
+    checks : tuple of Check
+        Position checks first, then yaw (see the module docstring).
+    """
 
     design: str
     sample_time: float
@@ -67,6 +81,34 @@ class Verification:
 
     def failures(self) -> list[Check]:
         return [c for c in self.checks if c.passed is False]
+
+    def check(self, channel: str, name: str) -> Check:
+        """The check ``name`` of ``channel`` (KeyError naming the ones there are)."""
+        for c in self.checks:
+            if c.channel == channel and c.name == name:
+                return c
+        raise KeyError(f"{self.design} has no check {channel}/{name}; it has "
+                       + ", ".join(f"{c.channel}/{c.name}" for c in self.checks))
+
+    def _counts(self) -> str:
+        n = Counter(c.verdict for c in self.checks)
+        return ", ".join(f"{n[v]} {v}" for v in ("pass", "FAIL", "info") if n[v])
+
+    def __repr__(self) -> str:
+        return (f"Verification({self.design!r}, Ts={self.sample_time:g}, "
+                f"{'passed' if self.passed else 'FAILED'}: {len(self.checks)} checks, {self._counts()})")
+
+    def _repr_html_(self) -> str:
+        head = "".join(f"<th>{h}</th>" for h in ("channel", "check", "value", "threshold", "verdict", "detail"))
+        body = "".join(
+            "<tr>" + "".join(f"<td>{escape(str(v))}</td>" for v in (c.channel, c.name, f"{c.value:.4g}", c.threshold))
+            + (f"<td><b>{c.verdict}</b></td>" if c.passed is False else f"<td>{c.verdict}</td>")
+            + f"<td>{escape(c.detail)}</td></tr>"
+            for c in self.checks
+        )
+        verdict = "all checks pass" if self.passed else f"{len(self.failures())} check(s) FAIL"
+        return (f"<div>Verification of <b>{escape(self.design)}</b> (Ts = {self.sample_time:g} s): {verdict}"
+                f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>")
 
     def to_dict(self) -> dict:
         return {
