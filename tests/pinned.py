@@ -110,7 +110,7 @@ def columns(entry) -> dict:
 
 def metric_columns() -> list[str]:
     """The names :func:`columns` produces for a full Metrics (the file must have them all)."""
-    from workbench.metrics import Metrics
+    from workbench.simulation import Metrics
 
     names = []
     for f in fields(Metrics):
@@ -170,7 +170,7 @@ def load_pinned(path: Path = PINNED) -> dict:
 # ----------------------------------------------------------------------------- generation
 def _measure_spread(cache_dir: str, base) -> dict:
     """Largest relative change of every real column under rounding-level wind perturbations."""
-    from workbench import disturbances as D
+    from workbench.simulation import disturbances as D
     from workbench.study import load_study, run_study
 
     base_cols = {e.name: columns(e) for e in base}

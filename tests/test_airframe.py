@@ -5,7 +5,7 @@ Sources cited in the docstrings:
 * "Table 1" -- Table 1 of Jiang, Lin & Song (2019);
 * "Eq. (n)" -- the paper's equations (Sec. 2 model, Eqs. 35-36 command solve, Eq. 38 flapping);
 * "NOTES 6" -- docs/paper-notes.md#item-6 (diagonal A, control matrix B);
-* "schema" -- the airframe file-format specification (module docstring of workbench/airframe.py):
+* "schema" -- the airframe file-format specification (module docstring of workbench/model/airframe.py):
   every failure is a ConfigError naming file, key path, expected and found.
 """
 
@@ -22,7 +22,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from workbench.airframe import ActuatorLimits, Airframe, airframe_from_dict, load_airframe
+from workbench.model.airframe import ActuatorLimits
+from workbench.model import Airframe, airframe_from_dict, load_airframe
 from workbench.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]

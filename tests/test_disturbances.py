@@ -14,16 +14,10 @@ import math
 import numpy as np
 import pytest
 
-from workbench.disturbances import (
-    B_WIND_UNIT,
-    FEET,
-    PAPER_DELTA,
-    LumpedDisturbance,
-    WindModel,
-    random_delta,
-)
+from workbench.simulation.disturbances import B_WIND_UNIT, FEET, PAPER_DELTA, random_delta
+from workbench.simulation import LumpedDisturbance, WindModel
 from tests.conftest import ROOT
-from workbench.airframe import load_airframe
+from workbench.model import load_airframe
 from workbench.errors import ConfigError
 
 # --------------------------------------------------------------------------- matrices
@@ -334,8 +328,8 @@ def test_parametric_lumped_disturbance_equals_fixed():
     independent numpy Eq. (37) (:func:`eq37_numpy`) and the fixed one, on both airframes.
     (Parametric vs fixed alone would be wiring only: both call the same ``_lumped``.)
     Tolerance rtol 1e-12: measured up to 1.2e-14 relative."""
-    from workbench.disturbances import lumped_disturbance_parametric
-    from workbench.model import airframe_parameters
+    from workbench.simulation.disturbances import lumped_disturbance_parametric
+    from workbench.model.helicopter import airframe_parameters
 
     rng = np.random.default_rng(3)
     for path in (ROOT / "models" / "jiang2019.yaml", ROOT / "tests" / "data" / "coupled.yaml"):

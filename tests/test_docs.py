@@ -19,8 +19,8 @@ import yaml
 from pydantic import BaseModel
 
 # The schemas of the three file formats. Keep these imports together: the modules will move.
-from workbench.airframe import Airframe
-from workbench.designs import DesignSpec
+from workbench.model import Airframe
+from workbench.design import DesignSpec
 from workbench.study import StudySpec
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -5,7 +5,7 @@ docs/paper-notes.md#item-5 (s = G [e - e(0) - int_0^t (A + BK) e dt]), Eq. (23) 
 Remark 2 (second-order law, s' by backward difference), the boundary-layer law of
 Sec. 4.1.5, the dynamic extension of Sec. 2.1 (T_m'' the fourth transition input) and
 the inverse map docs/paper-notes.md#item-4 ([M_phi; M_theta; T_m''] = -m N^-1 R^T u_P).
-The discrete-time forms are the ones workbench/ism.py and workbench/controllers.py
+The discrete-time forms are the ones workbench/design/ism.py and workbench/design/controller.py
 document (forward Euler for the ISM integral sigma; w = int u1s by forward Euler with the
 current sample included; T_m by its second-order Taylor step). Each expected value is
 numpy arithmetic written from those equations with small explicit numbers; each is
@@ -25,9 +25,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from workbench.designs import load_design
-from workbench.error_systems import ErrorSystem
-from workbench.ism import BoundaryLayerLaw, IsmLaw, SecondOrderLaw
+from workbench.design import load_design
+from workbench.design import ErrorSystem
+from workbench.design.ism import BoundaryLayerLaw, IsmLaw, SecondOrderLaw
 
 ROOT = Path(__file__).resolve().parents[1]
 DESIGNS = ROOT / "designs" / "jiang2019"

@@ -1,4 +1,4 @@
-"""workbench.metrics.compute_metrics on hand-made runs, against plain-Python sums.
+"""workbench.simulation.metrics.compute_metrics on hand-made runs, against plain-Python sums.
 
 Source of every expected value: the definitions in the metrics module docstring and in
 ``Metrics`` (Table 2's index is the RMS over the samples of ||P - P_d||, Jiang, Lin & Song
@@ -17,8 +17,8 @@ import warnings
 import numpy as np
 import pytest
 
-from workbench.metrics import Metrics, compute_metrics
-from workbench.simulate import SimResult
+from workbench.simulation import Metrics, compute_metrics
+from workbench.simulation import SimResult
 
 EXACT = dict(rel=1e-12, abs=1e-15)
 

@@ -22,11 +22,11 @@ import pytest
 import yaml
 
 from tests.test_study import DESIGNS, ROOT, design_variant
-from workbench.airframe import load_airframe
-from workbench.designs import load_design
+from workbench.model import load_airframe
+from workbench.design import load_design
 from workbench.errors import ConfigError
-from workbench.montecarlo import ROW_FIELDS, draw_sample, load_campaign, rerun_sample, run_campaign
-from workbench.simulate import ClosedLoop
+from workbench.campaign import ROW_FIELDS, draw_sample, load_campaign, rerun_sample, run_campaign
+from workbench.simulation import ClosedLoop
 from workbench.study import load_study
 
 N = 4
@@ -128,7 +128,7 @@ def test_killed_campaign_resumes_to_the_same_rows(small_study, cache, tmp_path):
     assert 1 + 4 <= len(partial) < 1 + 3 * n, "the campaign was not interrupted half-way"
     with results.open("a") as fh:  # a row cut in the middle of writing
         fh.write("29,pp,0.12")
-    import workbench.montecarlo as mc
+    import workbench.campaign.run as mc
 
     real_sort = mc._write_sorted
     try:  # look at the appended file itself, before the final sorted rewrite hides it
@@ -237,7 +237,7 @@ def test_worst_sample_reruns_alone(reference_run, small_study, cache):
 
 
 def test_load_campaign_and_report(reference_run, tmp_path):
-    from workbench.report.robustness import write_robustness_report
+    from workbench.report import write_robustness_report
 
     c = load_campaign(reference_run.directory)
     # the other side is the file read by the csv module and converted here, not by _parse

@@ -24,9 +24,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import workbench.model as wm
-from workbench.disturbances import LumpedDisturbance, disturbance_parameters, lumped_disturbance_parametric
-from workbench.model import PARAMETER_NAMES, STATE_NAMES, HeliModel, airframe_parameters
+import workbench.model.helicopter as wm
+from workbench.simulation import LumpedDisturbance
+from workbench.simulation.disturbances import disturbance_parameters, lumped_disturbance_parametric
+from workbench.model.helicopter import PARAMETER_NAMES, STATE_NAMES, airframe_parameters
+from workbench.model import HeliModel
 
 from tests.reference.numpy_helicopter import B_WIND_37_PER_MASS, DELTA_37, NumpyHelicopter, euler_rates, rotation, skew
 

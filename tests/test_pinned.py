@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 from tests.pinned import PINNED, STUDY, compare, demo_study, load_pinned, metric_columns
-from workbench.designs import load_design
-from workbench.disturbances import WindModel
-from workbench.references import hover
-from workbench.simulate import Scenario, simulate
+from workbench.design import load_design
+from workbench.simulation import WindModel
+from workbench.simulation import hover
+from workbench.simulation import Scenario, simulate
 from workbench.study import load_study
 
 

@@ -315,7 +315,7 @@ def test_figures_show_the_results(demo):
     import matplotlib.pyplot as plt
 
     from workbench.report import figures as F
-    from workbench.simulate import REF_NAMES
+    from workbench.simulation.result import REF_NAMES
 
     runs = list(demo.entries)
     first = runs[0].result

@@ -34,11 +34,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 #: Files of ``only_mutate`` of which only some functions are measured: ``f`` for a function,
-#: ``Class.method`` or ``Class.*`` for methods. The sampling part of the Monte Carlo
-#: campaign: the per-sample draws and the plant input made from them.
-FUNCTIONS: dict[str, tuple[str, ...]] = {
-    "workbench/montecarlo.py": ("draw_sample", "_factor", "Sample.*"),
-}
+#: ``Class.method`` or ``Class.*`` for methods (none since the campaign's sampling has a
+#: module of its own, workbench/campaign/sampling.py).
+FUNCTIONS: dict[str, tuple[str, ...]] = {}
 
 
 @dataclass(frozen=True)
