@@ -395,9 +395,7 @@ def design_from_spec(spec: DesignSpec, airframe: Airframe, *, source: str = "<de
         try:
             channels[key] = _channel(getattr(spec, key), getattr(systems, key), spec.observer, key, source, prefix)
         except (DesignError, SynthesisError) as exc:
-            named = type(exc)(f"{source}: {key}: {exc}")
-            named.__dict__.update(exc.__dict__)  # keep solver, status, hint ...
-            raise named from exc
+            raise exc.located(source, key) from exc  # keeps solver, status, hint ...
     position, yaw = channels["position"], channels["yaw"]
     return Design(spec=spec, airframe=airframe, systems=systems, linearization=lin, position=position, yaw=yaw, source=source)
 

@@ -386,14 +386,8 @@ def synthesis_failure(
     if solver is not None or status is not None:
         where = f" [solver {solver}, status {status}]"
     vtxt = f"{value:.6g}" if isinstance(value, (float, np.floating)) else str(value)
-    err = SynthesisError(f"{method}: check '{check}' failed ({vtxt}){where}. Hint: {hint}")
-    err.method = method
-    err.check = check
-    err.value = value
-    err.solver = solver
-    err.status = status
-    err.hint = hint
-    return err
+    return SynthesisError(f"{method}: check '{check}' failed ({vtxt}){where}. Hint: {hint}", method=method,
+                          check=check, value=value, solver=solver, status=status, hint=hint)
 
 
 # --------------------------------------------------------------------------- SDP solve
