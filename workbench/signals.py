@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 __all__ = [
     "AUX_HEAD",
+    "CONTROLLER_STATE_UNITS",
     "COL",
     "COMMAND",
     "CONTROLLER_STATE_HEAD",
@@ -52,7 +53,9 @@ __all__ = [
     "W_DOWN",
     "WIND",
     "aux_names",
+    "aux_unit",
     "controller_state_names",
+    "derivative_unit",
 ]
 
 
@@ -163,6 +166,36 @@ WIND = Layout("wind", (
 CONTROLLER_STATE_HEAD = ("T_m", "T_m_dot", "started")
 #: The first entries of every aux output: the error coordinates e_P (4 x 3) and e_psi (2).
 AUX_HEAD = tuple(f"e_P{k + 1}{a}" for k in range(4) for a in "xyz") + ("e_psi1", "e_psi2")
+
+
+#: Units of the controller-state head (the dynamic extension of the thrust, Sec. 2.2); the
+#: laws' own states have none ("-").
+CONTROLLER_STATE_UNITS = {"T_m": "N", "T_m_dot": "N/s", "started": "-"}
+
+
+def derivative_unit(base: str, k: int) -> str:
+    """The unit of the k-th time derivative of a quantity in ``base`` (m -> m/s, m/s^2 ...)."""
+    return base if k == 0 else f"{base}/s" if k == 1 else f"{base}/s^{k}"
+
+
+def aux_unit(name: str, *, position_degree: int = 4, yaw_degree: int = 2) -> str:
+    """The unit of an aux entry (:func:`aux_names`), from its meaning.
+
+    e_Pk is the (k-1)-th derivative of the position error, m/s^(k-1) (Eq. 12); e_psik that of
+    the yaw error, rad/s^(k-1) (Eq. 16); u_P and u_psi are the virtual inputs of the chains,
+    the ``position_degree``-th derivative of position (m/s^4) and the ``yaw_degree``-th of
+    yaw (rad/s^2), Eqs. (29)-(30). A sliding variable s has the unit of G e, which depends
+    on the manifold (m/s^3 for G = B^T, m s for G = C (A+BK)^-1, Eq. 27): "-".
+    """
+    for prefix, base in (("e_P", "m"), ("e_psi", "rad")):
+        level = name[len(prefix):].rstrip("xyz")
+        if name.startswith(prefix) and level.isdigit():
+            return derivative_unit(base, int(level) - 1)
+    if name.startswith("u_P["):
+        return derivative_unit("m", position_degree)
+    if name == "u_psi":
+        return derivative_unit("rad", yaw_degree)
+    return "-"
 
 
 def controller_state_names(position_law_states, yaw_law_states) -> tuple[str, ...]:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..notebook import html_table
 from ..study.loading import Study
 from .rows import ROW_FIELDS
 
@@ -110,10 +111,8 @@ class CampaignResult:
         rows = [(i, s.design, f"{s.median:.4g}", f"[{s.median_ci[0]:.4g}, {s.median_ci[1]:.4g}]",
                  f"{s.percentiles['p95']:.4g}", f"{s.failures}/{s.samples}", s.worst_sample)
                 for i, s in enumerate(self.ranking(), 1)]
-        th = "".join(f"<th>{escape(h)}</th>" for h in head)
-        body = "".join("<tr>" + "".join(f"<td>{escape(str(c))}</td>" for c in r) + "</tr>" for r in rows)
         title = f"Campaign <b>{escape(self.study.name)}</b>: {self.samples} samples x {len(self.designs)} designs, seed {self.seed}"
-        return f"<div>{title}<table><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table></div>"
+        return html_table(head, rows, title=title)
 
     def to_dataframe(self):
         """The rows, one per sample and design, sorted as in ``samples.csv``.

@@ -26,6 +26,7 @@ from ..errors import ConfigError, DesignError, SynthesisError
 from ..model.airframe import Airframe, load_airframe
 from ..model.helicopter import HeliModel
 from ..model.linearization import FeedbackLinearization
+from ..notebook import html_table
 from .bsdo import BacksteppingObserverLaw
 from .controller import Controller
 from .error_systems import ErrorSystem, ErrorSystems, error_systems
@@ -54,13 +55,6 @@ __all__ = [
 # ----------------------------------------------------------------------------- results
 #: How a nominal method reads in a summary; an explicit ``K`` reads "explicit gain".
 _METHOD_WORDS = {"pole_placement": "pole_placement", "lqr": "lqr", "hinf": "hinf", "gain": "explicit gain"}
-
-
-def _table(header, rows) -> str:
-    """A small HTML table; every cell is text, escaped."""
-    head = "".join(f"<th>{escape(str(h))}</th>" for h in header)
-    body = "".join("<tr>" + "".join(f"<td>{escape(str(c))}</td>" for c in r) + "</tr>" for r in rows)
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
 def _eigenvalues(M: np.ndarray) -> str:
@@ -223,7 +217,8 @@ class Design:
         title = f"Design <b>{escape(self.name)}</b> (airframe {escape(self.airframe.name)}, Ts = {self.sample_time:g} s)"
         desc = f"<br>{escape(self.spec.description)}" if self.spec.description else ""
         rows = [self.position._html_row("position"), self.yaw._html_row("yaw")]
-        return f"<div>{title}{desc}" + _table(("channel", "law", "n x m", "closed loop: eig(A + B K), or the BSDO gains"), rows) + "</div>"
+        return html_table(("channel", "law", "n x m", "closed loop: eig(A + B K), or the BSDO gains"), rows,
+                          title=title + desc)
 
     def channel(self, channel: str) -> ChannelDesign:
         """The :class:`ChannelDesign` named ``"position"`` or ``"yaw"``."""

@@ -28,11 +28,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from html import escape
 
 import numpy as np
 
 from ..model.helicopter import COMMAND_NAMES
+from ..notebook import html_fields
 
 __all__ = ["Metrics", "compute_metrics"]
 
@@ -162,11 +162,8 @@ class Metrics:
                 f"chattering={self.chattering_total:.4g} rad, samples={self.samples}, {self._divergence_words()})")
 
     def _repr_html_(self) -> str:
-        rows = "".join(
-            f"<tr><th>{escape(k)}</th><td>{escape(_number(v))}</td></tr>"
-            for k, v in [("design", self.design), *self.flat().items()]
-        )
-        return f"<table><caption>Metrics</caption><tbody>{rows}</tbody></table>"
+        return html_fields([(k, _number(v)) for k, v in [("design", self.design), *self.flat().items()]],
+                           caption="Metrics")
 
 
 def _rms(a: np.ndarray, axis=None) -> float | np.ndarray:

@@ -13,13 +13,13 @@ import json
 import math
 import numbers
 from dataclasses import dataclass, field
-from html import escape
 from os import PathLike
 
 import numpy as np
 
 from .. import signals as sig
 from ..config import check_int
+from ..notebook import html_fields
 from .metrics import compute_metrics
 
 __all__ = [
@@ -33,20 +33,12 @@ __all__ = [
 REF_NAMES: tuple[str, ...] = sig.REFERENCE.names
 
 
-#: Units of the controller-state entries that have one (the dynamic extension of the
-#: thrust, Sec. 2.2: T_m in N, its rate in N/s); the laws' own states are "-".
-_CONTROLLER_UNITS = {"T_m": "N", "T_m_dot": "N/s", "started": "-"}
 _LAYOUT_UNITS = {
     **dict(zip(sig.STATE.names, sig.STATE.units)),
     **dict(zip(sig.REFERENCE.names, sig.REFERENCE.units)),
     **{f"u_{n}": u for n, u in zip(sig.COMMAND.names, sig.COMMAND.units)},
     **dict(zip(sig.WIND.names, sig.WIND.units)),
 }
-
-
-def _derivative_unit(base: str, k: int) -> str:
-    """The unit of the k-th time derivative of a quantity in ``base`` (m -> m/s, m/s^2 ...)."""
-    return base if k == 0 else f"{base}/s" if k == 1 else f"{base}/s^{k}"
 
 
 def column_unit(name: str, *, position_degree: int = 4, yaw_degree: int = 2) -> str:
@@ -65,24 +57,10 @@ def column_unit(name: str, *, position_degree: int = 4, yaw_degree: int = 2) -> 
     if name in _LAYOUT_UNITS:
         return _LAYOUT_UNITS[name]
     if name.startswith("ctrl_"):
-        return _CONTROLLER_UNITS.get(name[len("ctrl_"):], "-")
-    for prefix, base in (("e_P", "m"), ("e_psi", "rad")):
-        level = name[len(prefix):].rstrip("xyz")
-        if name.startswith(prefix) and level.isdigit():
-            return _derivative_unit(base, int(level) - 1)
-    if name.startswith("u_P["):
-        return _derivative_unit("m", position_degree)
-    if name == "u_psi":
-        return _derivative_unit("rad", yaw_degree)
-    return "-"
+        return sig.CONTROLLER_STATE_UNITS.get(name[len("ctrl_"):], "-")
+    return sig.aux_unit(name, position_degree=position_degree, yaw_degree=yaw_degree)
 
 
-def _html_table(rows) -> str:
-    body = "".join(f"<tr><th>{escape(str(k))}</th><td>{escape(str(v))}</td></tr>" for k, v in rows)
-    return f"<table><tbody>{body}</tbody></table>"
-
-
-# =============================================================================== result
 @dataclass(frozen=True, eq=False, repr=False)
 class SimResult:
     """One closed-loop run, sampled at the controller's sample times.
@@ -228,7 +206,7 @@ class SimResult:
             ("backend", self.settings.get("backend", "-")),
             ("divergence", self._divergence_words()),
         ]
-        return f"<div>SimResult<br>{_html_table(rows)}{m._repr_html_()}</div>"
+        return f"<div>SimResult<br>{html_fields(rows)}{m._repr_html_()}</div>"
 
     def to_dataframe(self):
         """One row per sample time (N+1 rows), columns named with their units.

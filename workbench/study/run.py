@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ..design.build import Design, load_design
 from ..errors import SimulationError
+from ..notebook import html_table
 from ..simulation.closed_loop import ClosedLoop
 from ..simulation.metrics import Metrics, compute_metrics
 from ..simulation.result import SimResult
@@ -177,10 +178,8 @@ class StudyResult:
             (e.name, r["published_rms"], r["rms"], r["rms_window"], r["max_error"], r["verified"], e.status)
             for e, r in ((e, e.row()) for e in self.entries)
         ]
-        th = "".join(f"<th>{escape(h)}</th>" for h in head)
-        body = "".join("<tr>" + "".join(f"<td>{escape(_cell(c))}</td>" for c in r) + "</tr>" for r in rows)
-        return (f"<div>Study <b>{escape(self.study.name)}</b>: {escape(self._counts())}"
-                f"<table><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table></div>")
+        return html_table(head, [[_cell(c) for c in r] for r in rows],
+                          title=f"Study <b>{escape(self.study.name)}</b>: {escape(self._counts())}")
 
     def to_dataframe(self):
         """One row per design (index ``design``), in the study's order.

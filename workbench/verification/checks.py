@@ -38,6 +38,7 @@ from scipy.linalg import expm
 from ..design.build import ChannelDesign, Design
 from ..design.ism import BoundaryLayerLaw, SecondOrderLaw, theorem2_residual
 from ..design.synthesis import hinf_norm
+from ..notebook import html_table
 
 __all__ = ["Check", "Verification", "verify"]
 
@@ -99,16 +100,11 @@ class Verification:
                 f"{'passed' if self.passed else 'FAILED'}: {len(self.checks)} checks, {self._counts()})")
 
     def _repr_html_(self) -> str:
-        head = "".join(f"<th>{h}</th>" for h in ("channel", "check", "value", "threshold", "verdict", "detail"))
-        body = "".join(
-            "<tr>" + "".join(f"<td>{escape(str(v))}</td>" for v in (c.channel, c.name, f"{c.value:.4g}", c.threshold))
-            + (f"<td><b>{c.verdict}</b></td>" if c.passed is False else f"<td>{c.verdict}</td>")
-            + f"<td>{escape(c.detail)}</td></tr>"
-            for c in self.checks
-        )
+        rows = [(c.channel, c.name, f"{c.value:.4g}", c.threshold, c.verdict, c.detail) for c in self.checks]
         verdict = "all checks pass" if self.passed else f"{len(self.failures())} check(s) FAIL"
-        return (f"<div>Verification of <b>{escape(self.design)}</b> (Ts = {self.sample_time:g} s): {verdict}"
-                f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table></div>")
+        return html_table(("channel", "check", "value", "threshold", "verdict", "detail"), rows,
+                          title=f"Verification of <b>{escape(self.design)}</b> (Ts = {self.sample_time:g} s): {verdict}",
+                          strong=lambda i, j: j == 4 and self.checks[i].passed is False)
 
     def to_dict(self) -> dict:
         return {
