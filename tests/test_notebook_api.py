@@ -11,7 +11,6 @@ disturbance with the output manifold G = C (A + B K)^-1 of Eq. 27, and 679/1800 
 from __future__ import annotations
 
 import doctest
-import importlib.util
 import math
 from pathlib import Path
 
@@ -28,10 +27,6 @@ from workbench.simulation import Metrics, SimResult
 from workbench.study import StudyEntry, StudyResult
 from workbench.verification import Verification
 
-#: pandas is a dependency (pyproject.toml); an environment installed before it was added
-#: skips the frame tests only, and says so
-needs_pandas = pytest.mark.skipif(importlib.util.find_spec("pandas") is None,
-                                  reason="pandas is not installed (pip install -e . brings it)")
 
 ROOT = Path(__file__).resolve().parents[1]
 DESIGNS = ROOT / "designs" / "jiang2019"
@@ -122,7 +117,6 @@ def test_short_reprs_of_study_and_campaign(study_result):
                               "1 diverged or failed)")
 
 
-@needs_pandas
 def test_campaign_dataframe_is_its_rows(study_result):
     """The rows of a campaign, with the columns of samples.csv (campaign/rows.py ROW_FIELDS)."""
     rows = ({"sample": 0, "design": "pp", "rms_position_error": 0.5, "diverged": False},
@@ -164,7 +158,6 @@ def test_html_of_design_result_and_study(designs, result, study_result):
 
 
 # ------------------------------------------------------------------------------ frames
-@needs_pandas
 def test_simresult_dataframe_units_from_signals_and_values_from_the_arrays(result):
     """Columns "name [unit]" with the units of the layouts in signals.py; values equal the
     arrays of the SimResult; per-step columns are NaN in the last row."""
@@ -189,7 +182,6 @@ def test_simresult_dataframe_units_from_signals_and_values_from_the_arrays(resul
     np.testing.assert_allclose(df["e_P1z [m]"].iloc[:-1], (df["z [m]"] - df["ref_z [m]"]).iloc[:-1], atol=1e-12)
 
 
-@needs_pandas
 def test_metrics_and_study_dataframes(result, study_result):
     """Metrics: one row, named with units; StudyResult: one row per design with its metrics."""
     m = wb.compute_metrics(result)
