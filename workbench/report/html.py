@@ -9,7 +9,10 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..campaign.summary import CampaignResult
 from ..errors import ConfigError
+from ..study.loading import Study
+from ..study.run import StudyResult
 from .environment import ENVIRONMENT, package_version
 from .figures import FIGURES, figure_png
 from .robustness import robustness_context
@@ -49,13 +52,14 @@ def _flatten(prefix: str, value, rows: list) -> None:
         rows.append((prefix, _fmt(value) if not isinstance(value, (list, tuple)) else str(list(value))))
 
 
-def _scenario_rows(study) -> list[tuple[str, str]]:
+def _scenario_rows(study: Study) -> list[tuple[str, str]]:
     rows: list = [("study file", study.source), ("airframe", f"{study.airframe.name} ({study.airframe.source})")]
     _flatten("", study.scenario.settings(), rows)
     return rows
 
 
-def write_study_report(study_result, out_dir: str | Path, *, series_every: int = 10, campaign=None) -> Report:
+def write_study_report(study_result: StudyResult, out_dir: str | Path, *, series_every: int = 10,
+                       campaign: CampaignResult | None = None) -> Report:
     """Write the report of a study run into ``out_dir`` (created if needed).
 
     Parameters

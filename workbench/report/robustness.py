@@ -9,13 +9,14 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
+from ..campaign.summary import CampaignResult
 from .environment import ENVIRONMENT, package_version
 from .figures import figure_png
 
 __all__ = ["write_robustness_report", "rms_boxplot"]
 
 
-def rms_boxplot(campaign):
+def rms_boxplot(campaign: CampaignResult) -> Figure:
     """Box plot of the RMS position error per design (runs that did not diverge)."""
     names = list(campaign.designs)
     data = [[r["rms_position_error"] for r in campaign.rows if r["design"] == n and not r["diverged"]] for n in names]
@@ -38,7 +39,7 @@ def _f(v, d=4):
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{d}g}"
 
 
-def robustness_context(campaign) -> dict:
+def robustness_context(campaign: CampaignResult) -> dict:
     """What the robustness section shows (ranking, percentiles, failures, box plot)."""
     rows = []
     for s in campaign.ranking():
@@ -59,7 +60,7 @@ def robustness_context(campaign) -> dict:
                 box=base64.b64encode(png).decode("ascii"), directory=str(campaign.directory))
 
 
-def write_robustness_report(campaign, out_dir=None) -> Path:
+def write_robustness_report(campaign: CampaignResult, out_dir: str | Path | None = None) -> Path:
     """Write ``index.html`` (the robustness section) into the campaign's directory."""
     out = Path(out_dir) if out_dir is not None else campaign.directory
     out.mkdir(parents=True, exist_ok=True)

@@ -20,6 +20,7 @@ from .references import figure_eight
 
 __all__ = [
     "Scenario",
+    "same_sample_time",
     "whole_samples",
 ]
 
@@ -27,6 +28,12 @@ __all__ = [
 
 
 # =============================================================================== scenario
+def same_sample_time(a: float, b: float) -> bool:
+    """The one rule for a scenario's and a design's sample times: equal to 1e-12 relative
+    (a design's discrete-time law is built for its own Ts; nothing is ever resampled)."""
+    return math.isclose(a, b, rel_tol=1e-12)
+
+
 def whole_samples(duration: float, sample_time: float) -> int | None:
     """``duration / sample_time`` when it is a whole number >= 1 (to 1e-9), else None."""
     n = round(duration / sample_time)
@@ -131,7 +138,7 @@ class Scenario:
             If this scenario fixes a different sample time.
         """
         Ts = float(design_sample_time)
-        if self.sample_time is not None and not math.isclose(self.sample_time, Ts, rel_tol=1e-12):
+        if self.sample_time is not None and not same_sample_time(self.sample_time, Ts):
             raise SimulationError(
                 f"the scenario's sample time {self.sample_time:g} s differs from the design's "
                 f"{Ts:g} s; the design's discrete-time law is built for its own Ts"

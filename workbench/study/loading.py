@@ -13,7 +13,6 @@ design: a design that does not build or a run that diverges is reported in its e
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -24,7 +23,7 @@ from ..errors import ConfigError
 from ..model.airframe import Airframe, load_airframe
 from ..simulation import references as R
 from ..simulation.disturbances import WindModel
-from ..simulation.scenario import Scenario, whole_samples
+from ..simulation.scenario import Scenario, same_sample_time, whole_samples
 from .spec import FigureEightSpec, HoverSpec, StepSpec, StudySpec
 
 __all__ = [
@@ -132,7 +131,7 @@ def study_from_spec(spec: StudySpec, *, base: str | PathLike[str] = ".", source:
         if dspec.name in names:
             raise ConfigError(f"design name {dspec.name!r} of {rel!r} is used twice in this study; "
                               "expected distinct design names", file=source, key=key)
-        if sc.sample_time is not None and not math.isclose(dspec.sample_time, sc.sample_time, rel_tol=1e-12):
+        if sc.sample_time is not None and not same_sample_time(dspec.sample_time, sc.sample_time):
             raise ConfigError(
                 f"design {dspec.name!r} ({rel}) has sample_time {dspec.sample_time:g} s but the scenario's "
                 f"sample_time is {sc.sample_time:g} s; expected equal sample times (the design's "
