@@ -130,12 +130,12 @@ def test_killed_campaign_resumes_to_the_same_rows(small_study, cache, tmp_path):
         fh.write("29,pp,0.12")
     import workbench.campaign.run as mc
 
-    real_sort = mc._write_sorted
+    real_sort = mc.write_sorted
     try:  # look at the appended file itself, before the final sorted rewrite hides it
-        mc._write_sorted = lambda *a, **k: None
+        mc.write_sorted = lambda *a, **k: None
         run_campaign(small_study, n, out, seed=7, workers=1, cache_dir=cache)
     finally:
-        mc._write_sorted = real_sort
+        mc.write_sorted = real_sort
     lines = results.read_text().splitlines()
     assert len(lines) == 1 + 3 * n and all(len(next(csv.reader([ln]))) == len(lines[0].split(",")) for ln in lines)
     run_campaign(small_study, n, out, seed=7, workers=1, cache_dir=cache)

@@ -21,6 +21,12 @@ from .sampling import Sample
 __all__ = [
     "RESULTS",
     "ROW_FIELDS",
+    "RowWriter",
+    "failed_row",
+    "read_rows",
+    "sample_row",
+    "unique_rows",
+    "write_sorted",
 ]
 
 
@@ -35,7 +41,9 @@ ROW_FIELDS = (
 RESULTS = "samples.csv"
 
 
-def _row(sample: Sample, design: str, metrics) -> dict:
+def sample_row(sample: Sample, design: str, metrics) -> dict:
+    """The row of one sample flown by one design: its :class:`~workbench.simulation.Metrics`
+    and the sample's wind seed and mass factor (:data:`ROW_FIELDS`)."""
     m = metrics
     return {
         "sample": sample.id,
@@ -54,7 +62,8 @@ def _row(sample: Sample, design: str, metrics) -> dict:
     }
 
 
-def _failed_row(sample_id: int, design: str, reason: str) -> dict:
+def failed_row(sample_id: int, design: str, reason: str) -> dict:
+    """The row of a sample that produced no result (``reason`` says why); no metric is set."""
     row = {k: None for k in ROW_FIELDS}
     row.update(sample=sample_id, design=design, diverged=True, divergence_time=0.0, divergence_reason=reason)
     return row
@@ -82,7 +91,7 @@ def _parse(row: dict) -> dict:
     return out
 
 
-def _read_rows(path: Path) -> list[dict]:
+def read_rows(path: Path) -> list[dict]:
     """Complete rows of a results file; a partly written last line is dropped (and cut)."""
     if not path.exists():
         return []
@@ -100,7 +109,7 @@ def _read_rows(path: Path) -> list[dict]:
     return [_parse(r) for r in reader if len(r) == len(ROW_FIELDS) and None not in r.values()]
 
 
-class _Writer:
+class RowWriter:
     """Appends rows and flushes each one (an interrupted campaign keeps what it ran)."""
 
     def __init__(self, path: Path):
@@ -120,7 +129,9 @@ class _Writer:
         self._fh.close()
 
 
-def _write_sorted(path: Path, rows: list[dict], order: Sequence[str]) -> None:
+def write_sorted(path: Path, rows: list[dict], order: Sequence[str]) -> None:
+    """Rewrite ``path`` with ``rows`` sorted by sample, then by design in ``order``
+    (through a temporary file and an atomic rename)."""
     rank = {n: i for i, n in enumerate(order)}
     rows = sorted(rows, key=lambda r: (r["sample"], rank.get(r["design"], len(rank))))
     tmp = path.with_suffix(".tmp")
@@ -132,7 +143,7 @@ def _write_sorted(path: Path, rows: list[dict], order: Sequence[str]) -> None:
     os.replace(tmp, path)
 
 
-def _unique(rows: list[dict]) -> list[dict]:
+def unique_rows(rows: list[dict]) -> list[dict]:
     """The first row of each (sample, design)."""
     seen, out = set(), []
     for r in rows:

@@ -1,4 +1,12 @@
 """Running, resuming, loading and re-running campaigns, on local cores or a Dask cluster.
+
+:func:`run_campaign` draws every sample of every design (:mod:`~workbench.campaign.sampling`),
+hands them in tasks to the workers (:mod:`~workbench.campaign.worker`): the same process, a
+process pool, or a Dask scheduler, and appends their rows to ``samples.csv`` as they arrive
+(:mod:`~workbench.campaign.rows`). A campaign directory holds ``campaign.json`` (the study,
+its hash, the seed) so that a stopped campaign resumes with the same draws, and
+:func:`load_campaign` reads it back as a :class:`~workbench.campaign.CampaignResult`.
+:func:`rerun_sample` runs one sample alone with its full time series.
 """
 
 from __future__ import annotations
@@ -18,7 +26,7 @@ from ..config import check_int
 from ..errors import ConfigError, SimulationError
 from ..study.loading import Study, load_study
 from ..study.run import StudyResult, run_design
-from .rows import RESULTS, _read_rows, _unique, _write_sorted, _Writer
+from .rows import RESULTS, read_rows, unique_rows, write_sorted, RowWriter
 from .sampling import draw_sample
 from .summary import CampaignResult
 from .worker import run_samples
@@ -129,7 +137,7 @@ def run_campaign(
         raise ConfigError(f"cannot create the campaign directory: {exc.strerror}", file=str(out)) from exc
     _manifest(out, study_path, shash, seed)
     results = out / RESULTS
-    rows = _unique(_read_rows(results))  # every row on disk is kept, also beyond `samples`
+    rows = unique_rows(read_rows(results))  # every row on disk is kept, also beyond `samples`
     done = {(r["sample"], r["design"]) for r in rows}
     missing: dict[int, list[str]] = {}
     for sid in range(samples):
@@ -145,7 +153,7 @@ def run_campaign(
 
         bar = tqdm(total=total, initial=len(done), unit="run", desc="campaign")
         progress = lambda d, t: bar.update(1)  # noqa: E731
-    writer = _Writer(results)
+    writer = RowWriter(results)
     count = len(rows)
 
     def take(new_rows):
@@ -194,8 +202,8 @@ def run_campaign(
         writer.close()
         if bar is not None:
             bar.close()
-    _write_sorted(results, rows, study.design_names)
-    rows = [r for r in _read_rows(results) if r["sample"] < samples]
+    write_sorted(results, rows, study.design_names)
+    rows = [r for r in read_rows(results) if r["sample"] < samples]
     return CampaignResult(study=study, seed=seed, samples=samples, rows=tuple(rows), directory=out,
                           timing={"total": time.perf_counter() - t0})
 
@@ -211,7 +219,7 @@ def load_campaign(out_dir: str | PathLike[str]) -> CampaignResult:
     if _study_hash(Path(info["study"]), study) != info.get("study_hash"):
         raise ConfigError(f"the study files of this campaign ({info['study']}) changed since it ran; "
                           "expected the files it was run with", file=str(out))
-    rows = _unique(_read_rows(out / RESULTS))
+    rows = unique_rows(read_rows(out / RESULTS))
     n = 1 + max((r["sample"] for r in rows), default=-1)
     return CampaignResult(study=study, seed=int(info["seed"]), samples=n, rows=tuple(rows), directory=out)
 

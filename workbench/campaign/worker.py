@@ -21,7 +21,7 @@ from ..errors import ConfigError, WorkbenchError
 from ..simulation.closed_loop import ClosedLoop
 from ..simulation.metrics import compute_metrics
 from ..study.loading import load_study
-from .rows import _failed_row, _row
+from .rows import failed_row, sample_row
 from .sampling import draw_sample
 
 __all__ = [
@@ -86,7 +86,7 @@ def run_samples(
         try:
             sample = draw_sample(study, seed, sid)
         except ConfigError as exc:
-            rows += [_failed_row(sid, n, f"invalid perturbed airframe: {exc}") for n in names]
+            rows += [failed_row(sid, n, f"invalid perturbed airframe: {exc}") for n in names]
             continue
         plant = sample.plant()
         scenario = dataclasses.replace(study.scenario, seed=sample.wind_seed)
@@ -96,7 +96,7 @@ def run_samples(
                     scenario, backend="compiled", cache_dir=cache_dir, keep_controller_state=False,
                     design_name=name, plant=plant,
                 )
-                rows.append(_row(sample, name, compute_metrics(res, window_start=window)))
+                rows.append(sample_row(sample, name, compute_metrics(res, window_start=window)))
             except (WorkbenchError, np.linalg.LinAlgError, FloatingPointError) as exc:
-                rows.append(_failed_row(sid, name, f"{type(exc).__name__}: {exc}"))
+                rows.append(failed_row(sid, name, f"{type(exc).__name__}: {exc}"))
     return rows
