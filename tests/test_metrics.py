@@ -11,6 +11,7 @@ operations, and the tolerance is ``rel=1e-12`` (a few ulps of those sums) unless
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
@@ -234,3 +235,74 @@ def test_to_dict_is_plain_data():
     assert d["rms_position_error_axes"] == list(m.rms_position_error_axes)
     assert d["rms_control"] == list(m.rms_control) and isinstance(d["chattering"], list)
     assert d["design"] == "hand" and d["samples"] == 5 and d["divergence_time"] is None
+
+
+# ----------------------------------------------------------------------- display forms
+# Source: the docstrings of Metrics.flat / to_dataframe (one flat row, every index named
+# with its unit, tuples split by axis x, y, z or channel col, lon, lat, ped; design,
+# diverged and divergence_reason without a unit) and the units of the Metrics attributes
+# (m, rad, s; commands u_c are angles, Sec. 2; fractions and counts "-").
+
+FLAT_COLUMNS = [
+    "rms_position_error [m]", "rms_position_error_x [m]", "rms_position_error_y [m]",
+    "rms_position_error_z [m]", "rms_position_error_window [m]", "window_start [s]",
+    "max_position_error [m]", "final_position_error [m]", "rms_yaw_error [rad]", "max_yaw_error [rad]",
+    "rms_control_col [rad]", "rms_control_lon [rad]", "rms_control_lat [rad]", "rms_control_ped [rad]",
+    "rms_control_total [rad]",
+    "chattering_col [rad]", "chattering_lon [rad]", "chattering_lat [rad]", "chattering_ped [rad]",
+    "chattering_total [rad]",
+    "saturation_fraction_col [-]", "saturation_fraction_lon [-]", "saturation_fraction_lat [-]",
+    "saturation_fraction_ped [-]",
+    "samples [-]", "duration [s]", "diverged", "divergence_time [s]", "divergence_reason",
+]
+
+
+def test_flat_row_names_every_index_with_its_unit():
+    """flat(): the columns above in field order, values unchanged; a run without divergence
+    has divergence_time NaN (not None, so the column stays numeric), a diverged one its time."""
+    m = compute_metrics(run(T5, P5, U5, ref=REF5), window_start=1.0)
+    flat = m.flat()
+    assert list(flat) == FLAT_COLUMNS
+    assert flat["rms_position_error [m]"] == m.rms_position_error
+    assert [flat[f"rms_position_error_{a} [m]"] for a in "xyz"] == list(m.rms_position_error_axes)
+    assert [flat[f"chattering_{c} [rad]"] for c in ("col", "lon", "lat", "ped")] == list(m.chattering)
+    assert flat["samples [-]"] == 5 and flat["diverged"] is False and flat["divergence_reason"] is None
+    assert math.isnan(flat["divergence_time [s]"])
+    d = compute_metrics(run(T5, P5, U5, ref=REF5, divergence_index=3, reason="attitude"))
+    assert d.flat()["divergence_time [s]"] == 1.5 and d.flat()["divergence_reason"] == "attitude"
+
+
+def test_dataframe_is_one_row_indexed_by_design():
+    pd = pytest.importorskip("pandas")
+    m = compute_metrics(run(T5, P5, U5, ref=REF5, design="pp"))
+    df = m.to_dataframe()
+    assert isinstance(df, pd.DataFrame) and df.shape == (1, len(FLAT_COLUMNS))
+    assert df.index.name == "design" and list(df.index) == ["pp"]
+    assert list(df.columns) == FLAT_COLUMNS
+    assert df.loc["pp", "rms_position_error [m]"] == m.rms_position_error
+
+
+def test_repr_says_whether_and_when_the_run_diverged():
+    """One line: design, the main indices to 4 significant digits, and the divergence in
+    words ("not diverged", "diverged at t=1.5 s", or "diverged" when the time is unknown)."""
+    m = compute_metrics(run(T5, P5, U5, ref=REF5, design="pp"), window_start=1.0)
+    text = repr(m)
+    assert text.startswith("Metrics('pp', rms=") and text.endswith(", samples=5, not diverged)")
+    assert f"rms={m.rms_position_error:.4g} m" in text and "(t >= 1 s)" in text
+    d = compute_metrics(run(T5, P5, U5, ref=REF5, divergence_index=3))
+    assert repr(d).endswith(", samples=3, diverged at t=1.5 s)")
+    unknown = dataclasses.replace(d, divergence_time=None)
+    assert repr(unknown).endswith(", samples=3, diverged)")
+
+
+def test_html_table_has_the_design_and_every_flat_value():
+    """_repr_html_: a table captioned "Metrics" whose rows are the design then the flat
+    columns, floats to 4 significant digits, None as "-"."""
+    m = compute_metrics(run(T5, P5, U5, ref=REF5, design="pp"), window_start=1.0)
+    html = m._repr_html_()
+    assert html.startswith("<table><caption>Metrics</caption><tbody><tr><th>design</th><td>pp</td></tr>")
+    assert html.count("<tr>") == 1 + len(FLAT_COLUMNS)
+    assert f"<tr><th>rms_position_error [m]</th><td>{m.rms_position_error:.4g}</td></tr>" in html
+    assert "<tr><th>samples [-]</th><td>5</td></tr>" in html
+    assert "<tr><th>divergence_reason</th><td>-</td></tr>" in html
+    assert "<tr><th>diverged</th><td>False</td></tr>" in html
