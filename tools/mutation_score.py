@@ -26,6 +26,7 @@ from __future__ import annotations
 import fnmatch
 import json
 import sys
+import time
 import tomllib
 from collections import Counter
 from dataclasses import dataclass
@@ -107,7 +108,14 @@ def results(module: Module, mutants_dir: Path) -> dict[str, int | None]:
     meta = mutants_dir / (module.file + ".meta")
     if not meta.is_file():
         return {}
-    codes = json.loads(meta.read_text(encoding="utf-8"))["exit_code_by_key"]
+    for attempt in range(5):  # mutmut rewrites the file after every mutant: retry a torn read
+        try:
+            codes = json.loads(meta.read_text(encoding="utf-8"))["exit_code_by_key"]
+            break
+        except json.JSONDecodeError:
+            if attempt == 4:
+                raise
+            time.sleep(0.2)
     pats = patterns(module)
     return {k: v for k, v in codes.items() if any(fnmatch.fnmatchcase(k, p) for p in pats)}
 
