@@ -88,7 +88,8 @@ def test_check_gb_rejects_wrong_shape_and_singular_gb():
     a G B just past the condition limit, while one just below it is accepted."""
     with pytest.raises(DesignError, match=r"M of unit must be 2x4, found 2x3"):
         check_gb(np.ones((2, 3)), system(), label="M")
-    with pytest.raises(DesignError, match="G B is singular"):
+    # the message names the system and the matrix (default label G) with its entries
+    with pytest.raises(DesignError, match=r"^unit: G B is singular .* for G = \[\[0\. +0\. +1\. +1\.\]"):
         check_gb(np.array([[0, 0, 1.0, 1.0], [0, 0, 2.0, 2.0]]), system())
     # G B = diag(1, 1/c): condition number c
     below, above = MAX_COND_GB / 2, MAX_COND_GB * 2
@@ -106,7 +107,8 @@ def test_output_manifold_and_its_singular_case():
     K = np.hstack([-k1 * np.eye(2), -k2 * np.eye(2)])
     G = output_manifold(system(), K)
     assert G == pytest.approx(np.hstack([-k2 / k1 * np.eye(2), -1.0 / k1 * np.eye(2)]), rel=1e-12, abs=1e-15)
-    with pytest.raises(DesignError, match="A \\+ B K is singular"):
+    with pytest.raises(DesignError, match=r"^unit: A \+ B K is singular \(condition number .*\); the output "
+                                          r"manifold G = C \(A \+ B K\)\^-1 of Eq\. \(27\) needs an invertible A \+ B K$"):
         output_manifold(system(), np.hstack([np.zeros((2, 2)), -k2 * np.eye(2)]))
     # nearly singular (condition ~1e16): refused as well
     with pytest.raises(DesignError, match="singular"):
