@@ -125,3 +125,22 @@ def test_theorem2_residual_norms():
     assert theorem2_residual(sys, K, B.T) == pytest.approx(k2 / k1, rel=1e-12)
     assert theorem2_residual(sys, K, B.T, norm="fro") == pytest.approx(math.sqrt(2.0) * k2 / k1, rel=1e-12)
     assert theorem2_residual(sys, K, output_manifold(sys, K)) < 1e-15
+
+
+def test_singular_gb_message_of_a_long_manifold_is_one_line_with_four_digits():
+    """A 1 x 12 manifold (the size of a position-subsystem row) with G B = 0: the message
+    prints G on one line (12 entries are wider than numpy's default 75 characters) with
+    4 significant digits."""
+    n = 12
+    A12 = np.diag(np.ones(n - 1), 1)
+    B12 = np.zeros((n, 1))
+    B12[-1, 0] = 1.0
+    sys = ErrorSystem("chain", A12, B12, np.eye(n), np.eye(1, n), tuple(f"x{i}" for i in range(n)),
+                      tuple(f"d{i}" for i in range(n)))
+    G = np.full((1, n), 0.123456789)
+    G[0, -1] = 0.0  # G B = 0
+    with pytest.raises(DesignError) as info:
+        check_gb(G, sys)
+    msg = str(info.value)
+    assert "\n" not in msg
+    assert "for G = [[0.1235 0.1235" in msg and "0.12345" not in msg
