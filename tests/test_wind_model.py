@@ -1,0 +1,52 @@
+"""The closed-form statistics of WindModel (workbench.simulation.disturbances), per
+discretisation.
+
+Source: Sec. 4 of Jiang, Lin & Song (2019) (d_r' = -d_r / tau_c + rho q, tau_c = 3.2 s,
+rho = 1/2, sigma_q = 20 ft/s; docs/paper-notes.md#model, "Wind") and the three
+discretisations the WindModel docstring defines (the paper is silent on them): "exact"
+(AR(1) with a = exp(-h/tau_c), stationary variance rho^2 sigma^2 tau_c / 2), "euler"
+(a = 1 - h/tau_c, stationary variance h rho^2 sigma^2 tau_c / (2 - h/tau_c), from
+Var = a^2 Var + (h rho sigma)^2), "constant" (d_r = 0: variance 0, correlation 1). The
+expected values are those formulas evaluated here with non-default tau_c, rho and sigma
+(so that a swapped parameter shows); rel=1e-12 is a few ulps of them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from workbench.simulation.disturbances import WindModel
+
+TAU, RHO, SIGMA = 2.5, 0.7, 3.0
+
+
+def model(disc):
+    return WindModel(mean=(1.0, -2.0), tau_c=TAU, sigma=SIGMA, rho=RHO, discretisation=disc)
+
+
+@pytest.mark.parametrize("h", [1e-3, 0.1, 4.0])
+def test_lag1_autocorrelation_per_discretisation(h):
+    assert model("exact").lag1_autocorrelation(h) == pytest.approx(math.exp(-h / TAU), rel=1e-12)
+    assert model("euler").lag1_autocorrelation(h) == pytest.approx(1.0 - h / TAU, rel=1e-12)
+    assert model("constant").lag1_autocorrelation(h) == 1.0
+
+
+@pytest.mark.parametrize("h", [1e-3, 0.1, 4.0])
+def test_stationary_variance_per_discretisation(h):
+    exact = RHO**2 * SIGMA**2 * TAU / 2.0
+    assert model("exact").stationary_variance() == pytest.approx(exact, rel=1e-12)
+    assert model("exact").stationary_variance(h) == pytest.approx(exact, rel=1e-12)  # h-free
+    # Euler: Var = a^2 Var + (h rho sigma)^2 with a = 1 - h / tau_c
+    a = 1.0 - h / TAU
+    assert model("euler").stationary_variance(h) == pytest.approx((h * RHO * SIGMA) ** 2 / (1.0 - a * a),
+                                                                  rel=1e-12)
+    assert model("constant").stationary_variance() == 0.0
+
+
+def test_euler_variance_needs_a_step():
+    from workbench.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="wind step h"):
+        model("euler").stationary_variance()
