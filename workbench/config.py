@@ -13,25 +13,31 @@ import inspect
 import keyword
 import math
 import numbers
+import os
 import re
 import reprlib
+import stat
 from os import PathLike
 from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
 import yaml
-from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, ValidationError
+from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Field, StrictInt, ValidationError
 from pydantic_core import PydanticCustomError
 
 from .errors import ConfigError
 
 __all__ = [
     "Frozen",
+    "MAX_FILE_BYTES",
+    "MAX_SEED",
+    "Seed",
     "c_identifier_problem",
     "check_int",
     "check_matrix",
     "check_real",
+    "check_seed",
     "defaults",
     "Real",
     "PositiveReal",
@@ -298,11 +304,27 @@ def c_identifier_problem(name: Any) -> str | None:
     return None
 
 
-def check_int(value: Any, what: str, minimum: int = 0) -> int:
-    """An integer argument of a library call, ``>= minimum``: ConfigError naming ``what``."""
+def check_int(value: Any, what: str, minimum: int = 0, maximum: int | None = None) -> int:
+    """An integer argument of a library call, ``>= minimum`` (and ``<= maximum`` if given):
+    ConfigError naming ``what``."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < minimum:
         raise ConfigError(f"{what}: expected an integer >= {minimum}, found {value!r:.40}")
+    if maximum is not None and value > maximum:
+        raise ConfigError(f"{what}: expected an integer <= {maximum}, found {value!r:.40}")
     return int(value)
+
+
+#: Largest accepted random seed: every seed is stored as a signed 64-bit integer in the
+#: results (the ``.mat`` writer refuses integers of 2**64 and more), so seeds are < 2**63.
+MAX_SEED = 2**63 - 1
+
+Seed = Annotated[StrictInt, Field(ge=0, le=MAX_SEED)]
+"""A seed of a file: an integer 0 <= seed < 2**63 (:data:`MAX_SEED`)."""
+
+
+def check_seed(value: Any, what: str = "seed") -> int:
+    """A random seed argument, 0 <= seed <= :data:`MAX_SEED`: ConfigError naming ``what``."""
+    return check_int(value, what, 0, MAX_SEED)
 
 
 def check_matrix(value: Any, shape: tuple[int, int], what: str) -> np.ndarray:
@@ -344,19 +366,48 @@ class Frozen(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
 
+#: Largest YAML file read (bytes): the workbench's files are a few kB; a larger file is
+#: refused before it is read (``/dev/zero`` or a log file named by mistake).
+MAX_FILE_BYTES = 4 * 1024 * 1024
+
+_FILE_KINDS = (
+    (stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"),
+)
+
+
 def read_yaml_file(path: str | PathLike[str], what: str) -> Any:
-    """Read and parse a YAML file; ``what`` names the kind of file (``"airframe"``)."""
+    """Read and parse a YAML file; ``what`` names the kind of file (``"airframe"``).
+
+    Only a regular file of at most :data:`MAX_FILE_BYTES` is read: a directory, a device
+    (``/dev/zero``), a FIFO (which would block) or a socket is refused without opening it,
+    and so is a larger file.
+    """
     source = str(path)
     p = Path(path)
     article = "an" if what[:1].lower() in "aeiou" else "a"
-    if p.is_dir():
-        raise ConfigError(f"expected {article} {what} YAML file, found a directory", file=source)
-    if not p.exists():
-        raise ConfigError(f"file not found; expected an existing {what} YAML file", file=source)
     try:
-        raw = p.read_bytes()
+        info = os.stat(p)
+    except FileNotFoundError:
+        raise ConfigError(f"file not found; expected an existing {what} YAML file", file=source) from None
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot read file: {getattr(exc, 'strerror', None) or exc}", file=source) from None
+    if stat.S_ISDIR(info.st_mode):
+        raise ConfigError(f"expected {article} {what} YAML file, found a directory", file=source)
+    if not stat.S_ISREG(info.st_mode):
+        kind = next((name for test, name in _FILE_KINDS if test(info.st_mode)), "not a regular file")
+        raise ConfigError(f"expected {article} {what} YAML file (a regular file), found {kind}", file=source)
+    if info.st_size > MAX_FILE_BYTES:
+        raise ConfigError(f"expected {article} {what} YAML file of at most {MAX_FILE_BYTES} bytes, "
+                          f"found {info.st_size} bytes", file=source)
+    try:
+        with open(p, "rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise ConfigError(f"cannot read file: {exc.strerror or exc}", file=source) from exc
+    if len(raw) > MAX_FILE_BYTES:  # grew after the stat
+        raise ConfigError(f"expected {article} {what} YAML file of at most {MAX_FILE_BYTES} bytes, "
+                          f"found more", file=source)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -54,6 +54,7 @@ __all__ = [
     "load_airframe",
     "airframe_from_dict",
     "MAX_CONDITION_B2",
+    "BOUNDS",
 ]
 
 #: Largest accepted 2-norm condition number of B(2) = columns 2-4 of the control
@@ -83,9 +84,68 @@ def _ordered(value: tuple[float, float]) -> tuple[float, float]:
     return value
 
 
-Matrix3x3 = Annotated[tuple[tuple[Real, ...], ...], BeforeValidator(matrix_shape(3, 3))]
-Matrix3x4 = Annotated[tuple[tuple[Real, ...], ...], BeforeValidator(matrix_shape(3, 4))]
-Limit = Annotated[tuple[Real, Real], BeforeValidator(_pair), AfterValidator(_ordered)]
+#: Physical ranges of the airframe numbers (SI units). They are wide (a 1 g toy to a
+#: heavy-lift helicopter of 56 t is inside), and they keep every product the model forms
+#: (m g, J B u_c, T_m / m, ...) far from overflow: ``mass: 1e308`` would make m g infinite.
+BOUNDS = {
+    "mass": (1e-3, 1e5, "kg", "from a 1 g model to beyond the heaviest helicopter built (56 t)"),
+    "gravity": (0.1, 100.0, "m/s^2", "from a small moon to beyond Jupiter's 24.8 m/s^2"),
+    "inertia": (1e6, "kg m^2", "a heavy-lift rotorcraft is below 1e6 kg m^2"),
+    "Z_w": (1e4, "1/s", "a linkage gain, Table 1 has 0.76 1/s"),
+    "Z_col": (1e6, "m/(rad s^2)", "a linkage gain, Table 1 has 131 m/(rad s^2)"),
+    "omega_coefficient": (1e4, "1/s", "rate damping, Table 1 has at most 48 1/s"),
+    "control_matrix": (1e6, "1/s^2", "control derivatives, Table 1 has at most 1690 1/s^2"),
+    "tau_f": (1e-4, 100.0, "s", "a rotor time constant, Eq. (38) has 0.1 s"),
+    "actuator_limits": (100.0, "rad", "a command angle"),
+}
+
+
+def _range(name: str):
+    """After-validator: ``lower <= value <= upper`` of :data:`BOUNDS` ``[name]``."""
+    lower, upper, unit, reason = BOUNDS[name]
+
+    def check(value: float) -> float:
+        if not lower <= value <= upper:
+            raise PydanticCustomError(
+                "limit_range", "expected a number in [{lo}, {hi}] {unit} ({reason}), found {found}",
+                {"lo": f"{lower:g}", "hi": f"{upper:g}", "unit": unit, "reason": reason, "found": repr(value)},
+            )
+        return value
+
+    return check
+
+
+def _magnitude(name: str):
+    """After-validator: ``|value| <= limit`` of :data:`BOUNDS` ``[name]``."""
+    limit, unit, reason = BOUNDS[name]
+
+    def check(value: float) -> float:
+        if not abs(value) <= limit:
+            raise PydanticCustomError(
+                "limit_magnitude", "expected a number of magnitude <= {limit} {unit} ({reason}), found {found}",
+                {"limit": f"{limit:g}", "unit": unit, "reason": reason, "found": repr(value)},
+            )
+        return value
+
+    return check
+
+
+def _described(name: str) -> str:
+    bound = BOUNDS[name]
+    if len(bound) == 4:
+        return f"in [{bound[0]:g}, {bound[1]:g}] {bound[2]}: {bound[3]}"
+    return f"magnitude <= {bound[0]:g} {bound[1]}: {bound[2]}"
+
+
+def _bounded(name: str):
+    return Annotated[Real, AfterValidator(_magnitude(name))]
+
+
+InertiaEntry = _bounded("inertia")
+Matrix3x3 = Annotated[tuple[tuple[_bounded("omega_coefficient"), ...], ...], BeforeValidator(matrix_shape(3, 3))]
+Matrix3x4 = Annotated[tuple[tuple[_bounded("control_matrix"), ...], ...], BeforeValidator(matrix_shape(3, 4))]
+Limit = Annotated[tuple[_bounded("actuator_limits"), _bounded("actuator_limits")], BeforeValidator(_pair),
+                  AfterValidator(_ordered)]
 
 
 
@@ -99,10 +159,11 @@ class Inertia(Frozen):
     symmetric positive definite (it is symmetric by construction).
     """
 
-    Jxx: Real = Field(description="roll moment of inertia J_xx in kg m^2 (Eq. 5)")
-    Jyy: Real = Field(description="pitch moment of inertia J_yy in kg m^2 (Eq. 5)")
-    Jzz: Real = Field(description="yaw moment of inertia J_zz in kg m^2 (Eq. 5)")
-    Jxz: Real = Field(description="product of inertia J_xz in kg m^2 (enters J as -J_xz, Eq. 5)")
+    Jxx: InertiaEntry = Field(description="roll moment of inertia J_xx in kg m^2 (Eq. 5); " + _described("inertia"))
+    Jyy: InertiaEntry = Field(description="pitch moment of inertia J_yy in kg m^2 (Eq. 5); " + _described("inertia"))
+    Jzz: InertiaEntry = Field(description="yaw moment of inertia J_zz in kg m^2 (Eq. 5); " + _described("inertia"))
+    Jxz: InertiaEntry = Field(
+        description="product of inertia J_xz in kg m^2 (enters J as -J_xz, Eq. 5); " + _described("inertia"))
 
     def matrix(self) -> np.ndarray:
         """Return :math:`J` of Eq. (5) as a fresh (3, 3) float64 array, kg m^2."""
@@ -134,8 +195,10 @@ class Thrust(Frozen):
     :math:`Z_{col}` must be non-zero: the collective command of Eq. (35) divides by it.
     """
 
-    Z_w: Real = Field(description="linkage gain ratio of T_m to w in 1/s (Table 1)")
-    Z_col: Real = Field(description="linkage gain ratio of T_m to delta_col in m/(rad s^2) (Table 1)")
+    Z_w: Annotated[Real, AfterValidator(_magnitude("Z_w"))] = Field(
+        description="linkage gain ratio of T_m to w in 1/s (Table 1); " + _described("Z_w"))
+    Z_col: Annotated[Real, AfterValidator(_magnitude("Z_col"))] = Field(
+        description="linkage gain ratio of T_m to delta_col in m/(rad s^2) (Table 1); " + _described("Z_col"))
 
     @field_validator("Z_col")
     @classmethod
@@ -159,10 +222,12 @@ class Rotor(Frozen):
     """
 
     omega_coefficient: Matrix3x3 = Field(
-        description="coefficient A of the body rate omega in Eq. (9), 3x3 matrix in 1/s"
+        description="coefficient A of the body rate omega in Eq. (9), 3x3 matrix in 1/s; entries of "
+        + _described("omega_coefficient")
     )
     control_matrix: Matrix3x4 = Field(
-        description="coefficient B of u_c = [col, lon, lat, ped] in Eq. (9), 3x4 matrix in 1/s^2"
+        description="coefficient B of u_c = [col, lon, lat, ped] in Eq. (9), 3x4 matrix in 1/s^2; entries of "
+        + _described("control_matrix")
     )
 
     @field_validator("control_matrix")
@@ -190,7 +255,8 @@ class Rotor(Frozen):
 class Flapping(Frozen):
     """Flapping (servo-loop) dynamics of Eq. (38)."""
 
-    tau_f: PositiveReal = Field(description="main-rotor flapping time constant tau_f in s (Eq. 38)")
+    tau_f: Annotated[PositiveReal, AfterValidator(_range("tau_f"))] = Field(
+        description="main-rotor flapping time constant tau_f in s (Eq. 38); " + _described("tau_f"))
 
 
 class ActuatorLimits(Frozen):
@@ -214,8 +280,10 @@ class Airframe(Frozen):
         description="identifier [A-Za-z_][A-Za-z0-9_]* (names the airframe in reports and the C header)"
     )
     description: str | None = Field(default=None, description="optional free text")
-    mass: PositiveReal = Field(description="helicopter mass m in kg (Eq. 2)")
-    gravity: PositiveReal = Field(description="gravitational acceleration g in m/s^2 (Eq. 2)")
+    mass: Annotated[PositiveReal, AfterValidator(_range("mass"))] = Field(
+        description="helicopter mass m in kg (Eq. 2); " + _described("mass"))
+    gravity: Annotated[PositiveReal, AfterValidator(_range("gravity"))] = Field(
+        description="gravitational acceleration g in m/s^2 (Eq. 2); " + _described("gravity"))
     inertia: Inertia = Field(description="inertia matrix entries in kg m^2 (Eq. 5)")
     thrust: Thrust = Field(description="thrust model coefficients (Eq. 8)")
     rotor: Rotor = Field(description="moment model matrices A and B (Eq. 9)")
