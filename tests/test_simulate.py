@@ -372,23 +372,24 @@ def test_c_size_does_not_depend_on_horizon(paper_loop, build_cache):
 
 # ----------------------------------------------------------------------------- export, metrics
 def test_exports_csv_and_mat(tmp_path, paper_loop):
-    """to_csv (one row per sample, metadata line) and to_mat (scipy.io.savemat)."""
+    """to_csv (one row per sample, header first, metadata in the sidecar r.json) and
+    to_mat (scipy.io.savemat); tests/test_exports.py checks both further."""
     from scipy.io import loadmat
 
     r = paper_loop.run(paper_scenario(0.2), backend="vm")
     r.to_csv(tmp_path / "r.csv")
     lines = (tmp_path / "r.csv").read_text().splitlines()
-    assert lines[0].startswith("# {") and '"seed": 7' in lines[0]
-    header = lines[1].split(",")
+    assert '"seed": 7' in (tmp_path / "r.json").read_text()
+    header = lines[0].split(",")
     assert header[:2] == ["t", "x"] and "ref_psi" in header and "u_col" in header
-    data = np.loadtxt(tmp_path / "r.csv", delimiter=",", skiprows=2)
+    data = np.loadtxt(tmp_path / "r.csv", delimiter=",", skiprows=1)
     assert data.shape == (201, len(header))
     np.testing.assert_array_equal(data[:, 1:15], r.x)
     assert np.isnan(data[-1, header.index("u_col")])
     r.to_mat(tmp_path / "r.mat")
     m = loadmat(tmp_path / "r.mat")
     np.testing.assert_array_equal(m["x"], r.x)
-    np.testing.assert_array_equal(m["u"], r.u)
+    np.testing.assert_array_equal(m["u"][:-1], r.u)
     assert m["ref"].shape == (201, 18) and len(REF_NAMES) == 18
     assert str(m["design"][0]) == "pp_output_ism"
 

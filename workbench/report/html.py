@@ -88,10 +88,10 @@ def write_study_report(study_result: StudyResult, out_dir: str | Path, *, series
         (out / "series").mkdir(exist_ok=True)
     for run in runs:
         if run.result is not None:
-            for ext, writer in (("csv", run.result.to_csv), ("mat", run.result.to_mat)):
-                path = out / "series" / f"{run.name}.{ext}"
-                writer(path, every=series_every)
-                series.append(path)
+            csv_path, mat_path = out / "series" / f"{run.name}.csv", out / "series" / f"{run.name}.mat"
+            sidecar = run.result.to_csv(csv_path, every=series_every)
+            run.result.to_mat(mat_path, every=series_every)
+            series += [csv_path, sidecar, mat_path]
 
     metric_dicts = [(run.name, run.metrics.to_dict() if run.metrics is not None else {}) for run in runs]
     keys: list[str] = []

@@ -382,7 +382,7 @@ class ClosedLoop:
             if backend == "compiled":
                 comp = self.compiled(M, expand=expand, cache_dir=cache_dir)
                 fn = comp.function
-                info = {"library": str(comp.library), "key": comp.key, "compiled_now": comp.compiled,
+                info = {"library": comp.library.name, "key": comp.key, "compiled_now": comp.compiled,
                         "c_source_bytes": comp.source_size}
             else:
                 fn = self.rollout(M, expand=expand)

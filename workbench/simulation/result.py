@@ -14,11 +14,13 @@ import math
 import numbers
 from dataclasses import dataclass, field
 from os import PathLike
+from pathlib import Path
 
 import numpy as np
 
 from .. import signals as sig
 from ..config import check_int
+from ..errors import ConfigError
 from ..notebook import html_fields
 from .metrics import compute_metrics
 
@@ -232,24 +234,31 @@ class SimResult:
         return pd.DataFrame(data[:, 1:], columns=labels, index=pd.Index(data[:, 0], name="t [s]"))
 
     # ------------------------------------------------------------------ export
+    def _per_step(self, a) -> np.ndarray:
+        """A per-step array (N rows) as N+1 rows, the last one NaN: row k holds what was
+        applied over ``[t_k, t_k+1)``, and the last sample time has no step after it."""
+        a = np.asarray(a, dtype=float)
+        a = a.reshape(a.shape[0], -1)
+        out = np.full((self.t.size, a.shape[1]), np.nan)
+        out[: a.shape[0]] = a
+        return out
+
     def _columns(self) -> tuple[list[str], np.ndarray]:
-        n1 = self.t.size
-
-        def pad(a):
-            a = np.asarray(a, dtype=float)
-            a = a.reshape(a.shape[0], -1)
-            out = np.full((n1, a.shape[1]), np.nan)
-            out[: a.shape[0]] = a
-            return out
-
         names = ["t", *self.state_names, *REF_NAMES, *(f"u_{c}" for c in sig.COMMAND.names),
                  *self.aux_names, *sig.WIND.names, "status", "health"]
-        blocks = [self.t.reshape(-1, 1), self.x, self.ref, pad(self.u), pad(self.aux), pad(self.wind),
-                  pad(self.status), pad(self.health)]
+        blocks = [self.t.reshape(-1, 1), self.x, self.ref, self._per_step(self.u), self._per_step(self.aux),
+                  self._per_step(self.wind), self._per_step(self.status), self._per_step(self.health)]
         if self.controller_state is not None:
             names += [f"ctrl_{n}" for n in self.controller_state_names]
             blocks.append(self.controller_state)
         return names, np.hstack(blocks)
+
+    def column_units(self, names) -> list[str]:
+        """The unit of each column name of :meth:`to_csv` / :meth:`to_dataframe`
+        (:func:`column_unit`, with this design's chain degrees for u_P and u_psi)."""
+        degree_P = sum(1 for n in self.aux_names if n.startswith("e_P") and n.endswith("x"))
+        degree_psi = sum(1 for n in self.aux_names if n.startswith("e_psi"))
+        return ["s" if n == "t" else column_unit(n, position_degree=degree_P, yaw_degree=degree_psi) for n in names]
 
     def metadata(self) -> dict:
         """Design, divergence and settings, as plain data."""
@@ -262,70 +271,154 @@ class SimResult:
             "timing": self.timing,
         }
 
-    def to_csv(self, path: str | PathLike[str], *, every: int = 1) -> None:
-        """Write one row per sample time (N+1 rows), or every ``every``-th sample.
+    def to_csv(self, path: str | PathLike[str], *, every: int = 1) -> Path:
+        """Write one row per sample time (N+1 rows), or every ``every``-th sample, and its
+        metadata beside it.
 
-        The first line is ``# `` followed by :meth:`metadata` as JSON; the second is the
-        header. Per-step columns (u, aux, wind, status, health) are empty (NaN) in the last
-        row. Read back with e.g. ``pandas.read_csv(path, comment="#")``.
+        The first line of the CSV is the header (column names as in :meth:`to_dataframe`,
+        without units); every other line is one sample time. Per-step columns (u, aux, wind,
+        status, health: what was applied over ``[t_k, t_k+1)``) are empty (NaN) in the last
+        row, which has no step after it. ``pandas.read_csv(path)`` and the ``csv`` module
+        read it as it is; so does MATLAB's ``readtable``.
+
+        The sidecar ``<name>.json`` (the CSV's path with the suffix ``.json``) holds
+        :meth:`metadata` (design, divergence, settings, timing), the ``csv`` file name, the
+        ``every`` step, and per column its ``name``, ``unit`` (:func:`column_unit`) and, for
+        the state, reference, command and wind columns, its ``description`` from
+        :mod:`workbench.signals`. Non-finite numbers are written as ``null`` (strict JSON).
+
+        Returns
+        -------
+        Path
+            The sidecar JSON file.
+
+        Raises
+        ------
+        ConfigError
+            If ``path`` ends in ``.json`` (the CSV would be its own sidecar).
         """
+        path = Path(path)
+        sidecar = path.with_suffix(".json")
+        if sidecar == path:
+            raise ConfigError("a CSV path must not end in .json (its metadata goes to <name>.json)", file=str(path))
+        k = _every(every)
         names, data = self._columns()
-        data = data[:: _every(every)]
+        data = data[::k]
+        units = self.column_units(names)
+        columns = [{"name": n, "unit": u, **({"description": _DESCRIPTIONS[n]} if n in _DESCRIPTIONS else {})}
+                   for n, u in zip(names, units)]
+        meta = {"csv": path.name, "every": k, "rows": int(data.shape[0]), **self.metadata(), "columns": columns}
         with open(path, "w", newline="") as fh:
-            fh.write("# " + json.dumps(self.metadata(), default=_json_default) + "\n")
-            writer = csv.writer(fh)
-            writer.writerow(names)
+            csv.writer(fh).writerow(names)
             np.savetxt(fh, data, delimiter=",", fmt="%.17g")
+        sidecar.write_text(json.dumps(_plain(meta), indent=1, allow_nan=False) + "\n", encoding="utf-8")
+        return sidecar
 
     def to_mat(self, path: str | PathLike[str], *, every: int = 1) -> None:
         """Write a MATLAB ``.mat`` file (:func:`scipy.io.savemat`, compressed), with every
-        ``every``-th sample (per-step arrays are taken at the same steps).
+        ``every``-th sample time.
 
-        Variables: ``t`` (column), ``x``, ``u``, ``ref``, ``aux``, ``wind``, ``status``,
-        ``health``, ``controller_state`` (one row per sample), the name lists
-        (``state_names``, ``ref_names``, ``command_names``, ``aux_names``,
-        ``controller_state_names``, cell arrays), ``design``, ``diverged``,
-        ``divergence_time`` (NaN if none), ``divergence_reason`` and ``settings`` (struct).
+        Every time series has one row per sample time (N+1 rows, like ``t``), so
+        ``[t u]`` and ``plot(t, u)`` work: ``t`` (column, s), ``x``, ``ref``,
+        ``controller_state`` are the values at ``t_k``; ``u``, ``aux``, ``wind``,
+        ``status``, ``health`` are what was applied over ``[t_k, t_k+1)`` (zero-order
+        hold; use ``stairs``), NaN in the last row, which has no step after it. Beside
+        them: the name lists (``state_names``, ``ref_names``, ``command_names``,
+        ``aux_names``, ``controller_state_names``, ``wind_names``, cell arrays); ``units``, a
+        struct with one field per series (a cell array with the unit of each column,
+        ``units.t`` = 's'); ``descriptions``, a struct with one sentence per variable
+        (which sample each row is); ``design``, ``diverged``, ``divergence_time`` (NaN if
+        none), ``divergence_reason`` and ``settings`` (struct).
         """
         from scipy.io import savemat
 
         cell = lambda names: np.array(list(names), dtype=object)
         k = _every(every)
+        units_of = lambda names: cell(self.column_units(names))
         data = {
             "design": self.design,
             "t": self.t[::k].reshape(-1, 1),
             "x": self.x[::k],
-            "u": self.u[::k],
+            "u": self._per_step(self.u)[::k],
             "ref": self.ref[::k],
-            "aux": self.aux[::k],
-            "wind": self.wind[::k],
-            "status": self.status[::k].astype(float).reshape(-1, 1),
-            "health": self.health[::k].astype(float).reshape(-1, 1),
+            "aux": self._per_step(self.aux)[::k],
+            "wind": self._per_step(self.wind)[::k],
+            "status": self._per_step(self.status)[::k],
+            "health": self._per_step(self.health)[::k],
             "state_names": cell(self.state_names),
             "ref_names": cell(REF_NAMES),
             "command_names": cell(sig.COMMAND.names),
             "aux_names": cell(self.aux_names),
+            "wind_names": cell(sig.WIND.names),
             "diverged": bool(self.diverged),
             "divergence_time": math.nan if self.divergence_time is None else self.divergence_time,
             "divergence_reason": self.divergence_reason or "",
             "settings": _matlab(self.settings),
         }
+        units = {
+            "t": "s", "x": units_of(self.state_names), "u": units_of(f"u_{c}" for c in sig.COMMAND.names),
+            "ref": units_of(REF_NAMES), "aux": units_of(self.aux_names), "wind": units_of(sig.WIND.names),
+            "status": "-", "health": "-",
+        }
+        descriptions = dict(_MAT_DESCRIPTIONS)
         if self.controller_state is not None:
             data["controller_state"] = self.controller_state[::k]
             data["controller_state_names"] = cell(self.controller_state_names)
+            units["controller_state"] = units_of(f"ctrl_{n}" for n in self.controller_state_names)
+        else:
+            del descriptions["controller_state"]
+        data["units"] = units
+        data["descriptions"] = descriptions
         savemat(str(path), data, oned_as="column", do_compression=True)
+
+
+#: The meaning of each column of the state, reference, command and wind layouts
+#: (:mod:`workbench.signals`), by CSV column name.
+_DESCRIPTIONS = {
+    "t": "sample time t_k = k Ts",
+    **{n: m for n, _, m in sig.STATE.entries},
+    **{n: m for n, _, m in sig.REFERENCE.entries},
+    **{f"u_{n}": f"command {m}, held over [t_k, t_k+1)" for n, _, m in sig.COMMAND.entries},
+    **{n: f"{m}, held over [t_k, t_k+1)" for n, _, m in sig.WIND.entries},
+    "status": "controller status of the step from t_k (0 ok; -1 after the divergence sample)",
+    "health": "simulator verdict of the step from t_k (0 healthy)",
+}
+
+_HELD = "held over [t_k, t_k+1) (zero-order hold); NaN in the last row, which has no step after it"
+#: One sentence per variable of :meth:`SimResult.to_mat`.
+_MAT_DESCRIPTIONS = {
+    "t": "sample times t_k = k Ts, s (one row per sample time; every series has as many rows)",
+    "x": "plant state at t_k (columns: state_names, units: units.x)",
+    "u": f"command u_c = [col, lon, lat, ped], rad, {_HELD}",
+    "ref": "reference vector at t_k: P_d and its first four derivatives, psi_d, psi_d', psi_d'' (ref_names)",
+    "aux": f"the controller's aux output of the step from t_k (aux_names), {_HELD}",
+    "wind": f"d_wind along body x_b, y_b, m/s, {_HELD}",
+    "status": f"controller status of the step from t_k (0 ok, -1 after the divergence sample), {_HELD}",
+    "health": f"simulator verdict of the step from t_k (0 healthy), {_HELD}",
+    "controller_state": "the controller's internal state at t_k (controller_state_names)",
+    "settings": "scenario settings, resolved sample time, number of steps, plant step, backend",
+}
+
+
+def _plain(value):
+    """Plain JSON data: arrays as lists, numpy scalars as numbers, non-finite floats as None."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (numbers.Integral, np.integer)):
+        return int(value)
+    if isinstance(value, (numbers.Real, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if value is None or isinstance(value, str):
+        return value
+    return str(value)
 
 
 def _every(every: int) -> int:
     return check_int(every, "every", 1)
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    return str(o)
 
 
 def _matlab(value):
