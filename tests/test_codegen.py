@@ -16,6 +16,7 @@ Each design is compiled once per test session (per xdist worker).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -170,7 +171,8 @@ def test_generate_lists_files_and_is_deterministic(tmp_path):
     assert desc["aux_names"] == list(design.controller.aux_names)
     assert desc["initial_state"] == list(design.controller.initial_state())
     assert desc["airframe"]["content_hash"] == design.airframe.content_hash()
-    assert desc["design_source"] == str(DESIGNS / "pp_ism.yaml")
+    assert desc["design_source"] == "pp_ism.yaml"  # the file name: no machine's path (tests/test_exports.py)
+    assert desc["design_sha256"] == hashlib.sha256((DESIGNS / "pp_ism.yaml").read_bytes()).hexdigest()
     header = a.files["header"].read_text()
     assert '#define PP_ISM_AIRFRAME_HASH "' + design.airframe.content_hash() + '"' in header
     assert "#define PP_ISM_N_STATE 15" in header

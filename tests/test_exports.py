@@ -168,3 +168,25 @@ def test_compiled_run_settings_name_no_absolute_path(tmp_path):
     assert str(tmp_path) not in (tmp_path / "r.json").read_text()
     raw = scipy.io.loadmat(tmp_path / "r.mat")
     assert str(raw["settings"][0, 0]["build"][0, 0]["library"][0]) == lib
+
+
+def test_generated_c_names_no_absolute_path(tmp_path):
+    """The generated C package (README, header comment, manifest) names the design and
+    airframe files by file name and sha256: neither the checkout's nor the output's
+    directory appears in any file."""
+    import hashlib
+
+    import workbench as wb
+    from tests.conftest import ROOT
+
+    design_file = ROOT / "designs" / "jiang2019" / "pp.yaml"
+    res = wb.generate_c(wb.load_design(design_file), tmp_path / "c")
+    for p in res.paths:
+        text = p.read_text()
+        assert str(ROOT) not in text and str(tmp_path) not in text, p.name
+    desc = json.loads(res.files["manifest"].read_text())
+    assert desc["design_source"] == "pp.yaml"
+    assert desc["design_sha256"] == hashlib.sha256(design_file.read_bytes()).hexdigest()
+    assert desc["airframe"]["source"] == "jiang2019.yaml"
+    assert desc["airframe"]["sha256"] == hashlib.sha256((ROOT / "models" / "jiang2019.yaml").read_bytes()).hexdigest()
+    assert f"`pp.yaml` (sha256 `{desc['design_sha256'][:16]}" in res.files["readme"].read_text()

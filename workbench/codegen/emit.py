@@ -198,7 +198,10 @@ def describe(design, *, name: str | None = None) -> dict[str, Any]:
 
     Plain data (strings, numbers, lists, dicts), so it is also written as ``<name>.json``.
     :func:`generate_c` adds what only the CasADi Function knows: ``work`` (its work-vector
-    sizes), ``n_instructions`` and ``law_sha256`` (of the generated file).
+    sizes), ``n_instructions`` and ``law_sha256`` (of the generated file). The design and
+    airframe files are named by file name and sha256 (``design_source``,
+    ``design_sha256``, ``airframe.source``, ``airframe.sha256``), never by their path: the
+    generated files name no directory of the machine they were generated on.
 
     Parameters
     ----------
@@ -221,7 +224,9 @@ def describe(design, *, name: str | None = None) -> dict[str, Any]:
         "NAME": NAME,
         "design": design.name,
         "description": design.spec.description or "",
-        "design_source": None if source is None else str(source),
+        # the file name and its sha256 identify the design file; its path would name the
+        # machine the code was generated on
+        "design_source": None if source is None else Path(source).name,
         "design_sha256": _sha256_file(source),
         "law_function": law,
         "step_function": ctrl.step.name(),
@@ -230,7 +235,8 @@ def describe(design, *, name: str | None = None) -> dict[str, Any]:
         "airframe": {
             "name": af.name,
             "content_hash": af.content_hash(),
-            "source": None if af.source is None else str(af.source),
+            "source": None if af.source is None else Path(af.source).name,
+            "sha256": _sha256_file(af.source),
             "mass": float(af.mass),
             "gravity": float(af.gravity),
         },
