@@ -3,7 +3,7 @@
  * Do not edit: change the design or the airframe file and regenerate.
  *
  *   design        pp_output_ism: PP + output ISM, G = C (A+BK)^-1 (Eq. 27), second-order law alpha = beta = 2 (Sec. 4.1.3)
- *   design file   <repository>/designs/jiang2019/pp_output_ism.yaml (sha256 420adf3f41bff036bbed8b6e5587b649c5b15215ea2488da73c5cbd265fe1d11)
+ *   design file   pp_output_ism.yaml (sha256 420adf3f41bff036bbed8b6e5587b649c5b15215ea2488da73c5cbd265fe1d11)
  *   airframe      jiang2019 (content hash 4dec41d6e7fdeea536e388d5685402d7ffbd4ef9cf13340f535417c497c96af2)
  *   sample time   0.001 s
  *
