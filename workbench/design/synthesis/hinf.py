@@ -38,12 +38,13 @@ useless; for Eq. (29) ``gamma_min = 85.598``).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
 import numpy as np
 
-from ...errors import DesignError
+from ...errors import DesignError, SynthesisError
 from .checks import (
     as_matrix,
     check_square,
@@ -55,7 +56,9 @@ from .checks import (
     synthesis_failure,
     unstabilisable_modes,
 )
+from .hinf_riccati import hinf_central_riccati_residual, hinf_gamma_opt, hinf_riccati_central
 from .result import GainResult
+from .scaling import balancing, congruence, weight_scale
 
 __all__ = ["hinf_state_feedback", "hinf_lmi_matrix", "hinf_central_riccati_residual", "hinf_norm"]
 
@@ -72,21 +75,6 @@ def hinf_lmi_matrix(A, B, Bw, Cz, Dz, X, Y, gamma) -> np.ndarray:
         [Bw.T, -gamma * np.eye(nw), np.zeros((nw, nz))],
         [Nz, np.zeros((nz, nw)), -gamma * np.eye(nz)],
     ])
-
-
-def hinf_central_riccati_residual(A, B, Bw, Cz, Dz, P, gamma) -> float:
-    """Relative residual of the H-infinity Riccati equation at ``P`` (``P = gamma X^-1``).
-
-    ``A'P + PA + Cz'Cz + gamma^-2 P Bw Bw' P - (PB + S) R^-1 (B'P + S')`` with
-    ``R = Dz'Dz``, ``S = Cz'Dz``; Frobenius norm over the sum of the terms' norms.
-    """
-    R = Dz.T @ Dz
-    S = Cz.T @ Dz
-    G = P @ B + S
-    terms = [A.T @ P, P @ A, Cz.T @ Cz, (P @ Bw) @ (Bw.T @ P) / gamma**2, G @ np.linalg.solve(R, G.T)]
-    res = terms[0] + terms[1] + terms[2] + terms[3] - terms[4]
-    scale = sum(float(np.linalg.norm(t)) for t in terms)
-    return float(np.linalg.norm(res)) / max(scale, np.finfo(float).tiny)
 
 
 def _validate(A, B, Bw, Cz, Dz):
@@ -292,8 +280,6 @@ def hinf_state_feedback(
     """
     t0 = time.perf_counter()
     A, B, Bw, Cz, Dz = _validate(A, B, Bw, Cz, Dz)
-    n, m = B.shape
-    nw, nz = Bw.shape[1], Cz.shape[0]
     if gamma is not None:
         gamma = float(gamma)
         if not np.isfinite(gamma) or gamma <= 0:
@@ -309,7 +295,117 @@ def hinf_state_feedback(
             "the pair (A, B) is not stabilisable: no gain can move these modes",
             solver=solver, status="not_attempted",
         )
+    args = (A, B, Bw, Cz, Dz, gamma, solver, solver_options, backoff, decompose, scale, rtol, norm_rtol)
+    gamma_opt = None
+    try:
+        res = _lmi_attempt(*args, coordinates="given")
+        if gamma is None:  # the LMI's minimum must be the Riccati one (an SDP may stop short)
+            gamma_opt = hinf_gamma_opt(A, B, Bw, Cz, Dz)
+            _check_gamma_min(res, gamma_opt, norm_rtol, solver)
+    except SynthesisError as exc:
+        if exc.status == "user_limit":
+            raise  # the caller's own iteration limit: not a numerical failure to rescue
+        first = exc
+    else:
+        res.info["time_s"] = time.perf_counter() - t0
+        return res
 
+    # The LMI failed in the given coordinates. Is the problem feasible at all?
+    if gamma_opt is None:
+        gamma_opt = hinf_gamma_opt(A, B, Bw, Cz, Dz)
+    if not np.isfinite(gamma_opt):
+        raise synthesis_failure(
+            _METHOD, first.check, first.value,
+            f"{first.hint}; the Riccati equation cannot decide the minimum gamma either (the "
+            "problem is too ill-conditioned): reduce the spread of the weights Q, R in the design file",
+            solver=first.solver, status=first.status,
+        )
+    if gamma is not None and not gamma > gamma_opt:
+        raise synthesis_failure(
+            _METHOD, "gamma > minimum achievable gamma", gamma,
+            f"no gain achieves ||T_zw||_inf <= gamma = {gamma:.6g}: the minimum achievable gamma "
+            f"is {gamma_opt:.9g} (Riccati bisection); increase gamma above it, or set gamma: min",
+            solver=first.solver, status=first.status,
+        )
+    failures = [f"given coordinates: {first.check} ({first.status})"]
+    for coordinates in ("balanced", "riccati"):
+        try:
+            res = _lmi_attempt(*args, coordinates=coordinates, gamma_hint=backoff * gamma_opt)
+            if gamma is None:
+                _check_gamma_min(res, gamma_opt, norm_rtol, solver)
+        except SynthesisError as exc:
+            failures.append(f"{coordinates} coordinates: {exc.check} ({exc.status})")
+            continue
+        note = (f"the LMI failed in the given coordinates ({failures[0]}); solved in "
+                f"{coordinates} coordinates and checked in the given ones")
+        res = dataclasses.replace(res, note=note)
+        res.info.update(gamma_opt_riccati=gamma_opt, time_s=time.perf_counter() - t0)
+        return res
+    return _riccati_fallback(A, B, Bw, Cz, Dz, gamma, gamma_opt, backoff, norm_rtol, failures, first, t0)
+
+
+def _check_gamma_min(res, gamma_opt, norm_rtol, solver):
+    """The LMI's minimum gamma must agree with the Riccati bisection's (``norm_rtol``)."""
+    res.info["gamma_opt_riccati"] = gamma_opt
+    gmin = res.info["gamma_min"]
+    if not abs(gmin - gamma_opt) <= norm_rtol * gamma_opt:
+        raise synthesis_failure(
+            _METHOD, "LMI gamma_min = Riccati minimum gamma", gmin,
+            f"the LMI's minimum {gmin:.6g} is not the minimum achievable gamma {gamma_opt:.6g}",
+            solver=solver, status=res.solver_status,
+        )
+
+
+def _riccati_fallback(A, B, Bw, Cz, Dz, gamma, gamma_opt, backoff, norm_rtol, failures, first, t0):
+    """The central gain from the H-inf Riccati equation when every LMI attempt failed,
+    checked by the independent norm; else a refusal naming every failed attempt."""
+    nz, nw = Cz.shape[0], Bw.shape[1]
+    g = gamma if gamma is not None else backoff * gamma_opt
+    sol = hinf_riccati_central(A, B, Bw, Cz, Dz, g) if np.isfinite(g) else None
+    achieved = float("inf")
+    if sol is not None:
+        K, P = sol
+        achieved = hinf_norm(A + B @ K, Bw, Cz + Dz @ K, np.zeros((nz, nw)))
+        ok = achieved <= (1.0 + norm_rtol) * g if gamma is not None else abs(achieved - gamma_opt) <= norm_rtol * gamma_opt
+        if ok:
+            note = ("the LMI failed in every coordinates tried (" + "; ".join(failures) + "); the gain is "
+                    "the central Riccati solution at gamma, its norm checked independently")
+            info = {"P": P, "central_riccati_residual_rel": hinf_central_riccati_residual(A, B, Bw, Cz, Dz, P, g),
+                    "lmi_failures": failures, "gamma_opt_riccati": gamma_opt, "time_s": time.perf_counter() - t0}
+            if gamma is None:
+                info.update(gamma_min=gamma_opt, backoff=backoff)
+            return GainResult(K=K, method="hinf_riccati", closed_loop_eigenvalues=closed_loop_eigenvalues(A, B, K),
+                              gamma=g, achieved_hinf_norm=achieved, solver="scipy.linalg.solve_continuous_are",
+                              solver_status="ok", info=info, note=note)
+    raise synthesis_failure(
+        _METHOD, first.check, first.value,
+        "the LMI failed in every coordinates tried (" + "; ".join(failures) + ") and the Riccati "
+        f"central gain at gamma = {g:.6g} does not reach it (achieved {achieved:.6g}); the problem is "
+        "ill-conditioned: reduce the spread of the weights Q, R in the design file, or raise gamma",
+        solver=first.solver, status=first.status,
+    )
+
+
+def _coordinates(kind, A, B, Bw, Cz, Dz, gamma):
+    """``T`` (``x = T x~``) for one block: identity, balancing, or Riccati congruence."""
+    n = A.shape[0]
+    if kind == "given":
+        return np.eye(n)
+    if kind == "balanced":
+        return balancing(A)
+    sol = hinf_riccati_central(A, B, Bw, Cz, Dz, gamma)
+    T = None if sol is None else congruence(gamma * np.linalg.inv(sol[1]))
+    if T is None:
+        raise synthesis_failure(_METHOD, "Riccati congruence", "no stabilising P > 0",
+                                "no coordinates from the Riccati solution", status="not_attempted")
+    return T
+
+
+def _lmi_attempt(A, B, Bw, Cz, Dz, gamma, solver, solver_options, backoff, decompose, scale, rtol,
+                 norm_rtol, *, coordinates, gamma_hint=None):
+    """One LMI synthesis in the chosen coordinates, checked in the given ones."""
+    n, m = B.shape
+    nw, nz = Bw.shape[1], Cz.shape[0]
     if decompose:
         blocks = decoupled_blocks(
             n, m, [("xx", A), ("xu", B), ("xw", Bw), ("zx", Cz), ("zu", Dz)],
@@ -329,6 +425,18 @@ def hinf_state_feedback(
         return (A[np.ix_(ix, ix)], B[np.ix_(ix, iu)], Bw[np.ix_(ix, iw)],
                 Cz[np.ix_(iz, ix)], Dz[np.ix_(iz, iu)])
 
+    def scaled(blk):
+        """The block in its coordinates: (matrices, T, X factor, gamma factor)."""
+        Ab, Bb, Bwb, Czb, Dzb = sub(blk)
+        if coordinates == "given":
+            return (Ab, Bb, Bwb, Czb, Dzb), None, 1.0, 1.0
+        T = _coordinates(coordinates, Ab, Bb, Bwb, Czb, Dzb, gamma if gamma is not None else gamma_hint)
+        Ti = np.linalg.inv(T)
+        As, Bs, Bws, Czs = Ti @ Ab @ T, Ti @ Bb, Ti @ Bwb, Czb @ T
+        # w~ = cw w, z~ = z / cz: T_z~w~ = T_zw / (cz cw), X = (cw / cz) T X~ T'
+        cw, cz = weight_scale(Bws), weight_scale(Czs, Dzb)
+        return (As, Bs, Bws / cw, Czs / cz, Dzb / cz), T, cw / cz, cz * cw
+
     passes: list[dict] = []
     gamma_min = None
     if gamma is None:
@@ -336,8 +444,10 @@ def hinf_state_feedback(
         for blk in blocks:
             if blk["w"].size == 0:
                 continue  # no disturbance reaches this block
-            gb, rec = _min_gamma_block(*sub(blk), solver, solver_options)
-            passes.append({"states": blk["x"].tolist(), **rec, "gamma_min": gb})
+            mats, _T, _fx, fg = scaled(blk)
+            gb, rec = _min_gamma_block(*mats, solver, solver_options)
+            gb *= fg
+            passes.append({"states": blk["x"].tolist(), "coordinates": coordinates, **rec, "gamma_min": gb})
             gmins.append(gb)
         gamma_min = max(gmins)
         gamma_used = backoff * gamma_min
@@ -348,8 +458,11 @@ def hinf_state_feedback(
     Y = np.zeros((m, n))
     status = "optimal"
     for blk in blocks:
-        Xb, Yb, recs = _central_block(*sub(blk), gamma_used, solver, solver_options, scale)
-        passes.extend({"states": blk["x"].tolist(), **r} for r in recs)
+        mats, T, fx, fg = scaled(blk)
+        Xb, Yb, recs = _central_block(*mats, gamma_used / fg, solver, solver_options, scale)
+        if T is not None:
+            Xb, Yb = fx * (T @ Xb @ T.T), fx * (Yb @ T.T)
+        passes.extend({"states": blk["x"].tolist(), "coordinates": coordinates, **r} for r in recs)
         if recs[-1]["status"] != "optimal":
             status = recs[-1]["status"]
         X[np.ix_(blk["x"], blk["x"])] = Xb
@@ -410,7 +523,7 @@ def hinf_state_feedback(
         "central_riccati_residual_rel": hinf_central_riccati_residual(A, B, Bw, Cz, Dz, P, gamma_used),
         "blocks": [b["x"].tolist() for b in blocks],
         "passes": passes,
-        "time_s": time.perf_counter() - t0,
+        "coordinates": coordinates,
     }
     if gamma is None:
         info["gamma_min"] = gamma_min

@@ -15,7 +15,7 @@ import numpy as np
 __all__ = ["GainResult", "METHODS"]
 
 #: The values :attr:`GainResult.method` can take.
-METHODS = ("pole_placement", "lqr_riccati", "lqr_lmi", "hinf_lmi")
+METHODS = ("pole_placement", "lqr_riccati", "lqr_lmi", "hinf_lmi", "hinf_riccati")
 
 
 def _readonly(a: Any, dtype: Any = float) -> np.ndarray:
@@ -33,7 +33,8 @@ class GainResult:
     K : numpy.ndarray, shape (m, n)
         The gain, applied as ``u = K x`` (closed loop ``A + B K``).
     method : str
-        One of ``"pole_placement"``, ``"lqr_riccati"``, ``"lqr_lmi"``, ``"hinf_lmi"``.
+        One of :data:`METHODS`: ``"pole_placement"``, ``"lqr_riccati"``, ``"lqr_lmi"``,
+        ``"hinf_lmi"``, ``"hinf_riccati"`` (the Riccati answer given when the LMI failed).
     closed_loop_eigenvalues : numpy.ndarray, shape (n,)
         Eigenvalues of ``A + B K``, recomputed from the returned ``K`` (complex dtype).
     gamma : float or None
@@ -55,6 +56,10 @@ class GainResult:
         The SDP solver (LMI methods) or the library routine used.
     solver_status : str or None
         The solver's status (cvxpy's status string for LMI methods).
+    note : str or None
+        Set when the answer did not come the usual way: an LMI solved only in rescaled
+        coordinates, or the Riccati answer given because the LMI failed (the failed attempts
+        are in ``info["lmi_failures"]``). None otherwise.
     info : dict
         Anything else worth reporting: the Lyapunov / LMI matrices (``"P"``, ``"X"``),
         iteration counts, wall times (``"time_s"``), the decoupled blocks solved, the
@@ -70,6 +75,7 @@ class GainResult:
     solver: str | None = None
     solver_status: str | None = None
     info: dict = field(default_factory=dict)
+    note: str | None = None
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -130,4 +136,5 @@ class GainResult:
             "solver": self.solver,
             "solver_status": self.solver_status,
             "info": conv(self.info),
+            "note": self.note,
         }
