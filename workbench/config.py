@@ -318,7 +318,15 @@ def check_int(value: Any, what: str, minimum: int = 0, maximum: int | None = Non
 #: results (the ``.mat`` writer refuses integers of 2**64 and more), so seeds are < 2**63.
 MAX_SEED = 2**63 - 1
 
-Seed = Annotated[StrictInt, Field(ge=0, le=MAX_SEED)]
+def _seed(value: int) -> int:
+    if not value <= MAX_SEED:
+        raise PydanticCustomError(
+            "limit_seed", "expected an integer seed 0 <= seed < 2**63, found {found}", {"found": repr(value)}
+        )
+    return value
+
+
+Seed = Annotated[StrictInt, Field(ge=0), AfterValidator(_seed)]
 """A seed of a file: an integer 0 <= seed < 2**63 (:data:`MAX_SEED`)."""
 
 

@@ -32,7 +32,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 from .. import signals as sig
-from ..config import check_int, check_matrix, check_real
+from ..config import check_matrix, check_real, check_seed
 from ..errors import ConfigError
 from ..model.airframe import Airframe
 from ..model.helicopter import PARAMETER_NAMES, rotation_matrix, unpack_parameters
@@ -125,7 +125,7 @@ def random_delta(rng: np.random.Generator | int) -> np.ndarray:
         ~1e-16 per entry) value -0.5 is redrawn so the interval is open as in the paper.
     """
     if not isinstance(rng, np.random.Generator):
-        rng = np.random.default_rng(check_int(rng, "seed"))
+        rng = np.random.default_rng(check_seed(rng, "seed"))
     d = rng.uniform(-0.5, 0.5, (6, 9))
     while np.any(d == -0.5):  # pragma: no cover - practically never
         mask = d == -0.5
@@ -410,7 +410,7 @@ class WindModel:
             raise ConfigError(f"wind n_steps: expected an integer >= 1, found {n_steps!r}")
         n = int(n_steps)
         h = self._check_h(h)
-        seed = check_int(seed, "seed")
+        seed = check_seed(seed, "seed")
         mean = np.asarray(self.mean)
         if self.discretisation == "constant" or n == 1:
             return np.tile(mean, (n, 1))

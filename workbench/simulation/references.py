@@ -24,6 +24,9 @@ dropped (sympy's ``DiracDelta`` translates to 0). A step reference therefore has
 derivatives although its true derivative is infinite at the step, and the tracking error
 ``e_P1`` jumps there; the literal Eq. (39) has a velocity jump at ``t = 7 s``
 (docs/paper-notes.md#fact-reference-jump: 10 * 4 pi / 23 ~ 5.46 m/s in y) that no derivative entry reports.
+
+Before a run, :mod:`workbench.simulation.reference_checks` evaluates a reference on the
+sample grid and refuses non-finite values and accelerations the airframe cannot fly.
 """
 
 from __future__ import annotations

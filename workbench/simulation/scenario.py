@@ -12,18 +12,38 @@ from typing import Any
 
 import numpy as np
 
-from ..config import check_int, check_real
+from ..config import check_int, check_real, check_seed
 from ..errors import ConfigError, SimulationError
 from ..model.airframe import Airframe
+from ..signals import COMMAND, REFERENCE, STATE, WIND
 from .disturbances import UNCERTAINTIES, LumpedDisturbance, WindModel, delta_matrix
 from .references import figure_eight
 
 __all__ = [
+    "DEFAULT_MEMORY_LIMIT",
+    "GRAPH_BYTES_PER_SUBSTEP",
+    "MAX_SUBSTEPS",
+    "SAMPLE_FLOATS",
     "Scenario",
     "same_sample_time",
     "whole_samples",
 ]
 
+#: Floats held per controller sample during a run, per design: the plant state, the
+#: reference (18), the command, the wind, status and health, and up to 40 aux and
+#: controller-state entries, twice (the rollout's outputs and the assembled result).
+SAMPLE_FLOATS = 2 * (len(STATE) + len(REFERENCE) + len(COMMAND) + len(WIND) + 2 + 40)
+
+#: Memory of one RK4 substep in the closed-loop step: the substeps are unrolled into the
+#: CasADi graph (about 1000 nodes each), measured as 1.5 GB for 10**6 substeps.
+GRAPH_BYTES_PER_SUBSTEP = 1500
+
+#: Most RK4 substeps per controller sample: each is unrolled into the compiled step (1000
+#: substeps are 10**6 graph nodes and a C file a compiler takes minutes over).
+MAX_SUBSTEPS = 1000
+
+#: Default limit of :meth:`Scenario.memory_estimate`, GB (1e9 bytes); None lifts it.
+DEFAULT_MEMORY_LIMIT = 4.0
 
 
 
@@ -77,6 +97,10 @@ class Scenario:
         Seed of the wind samples (stated in every result).
     divergence_bound : float
         Position error, m, above which the run is declared diverged (default 100 m).
+    memory_limit : float or None
+        Largest memory estimate (:meth:`memory_estimate`) of one design's run, GB (1e9
+        bytes; default :data:`DEFAULT_MEMORY_LIMIT`). A longer horizon is refused before
+        anything is allocated (:meth:`n_steps`); ``None`` allows any size.
     """
 
     reference: Any = None
@@ -89,6 +113,7 @@ class Scenario:
     wind: WindModel = field(default_factory=WindModel)
     seed: int = 0
     divergence_bound: float = 100.0
+    memory_limit: float | None = DEFAULT_MEMORY_LIMIT
 
     def __post_init__(self):
         if self.reference is None:
@@ -101,7 +126,7 @@ class Scenario:
         object.__setattr__(self, "duration", check_real(self.duration, "duration", positive=True))
         if self.sample_time is not None:
             object.__setattr__(self, "sample_time", check_real(self.sample_time, "sample_time", positive=True))
-        object.__setattr__(self, "substeps", check_int(self.substeps, "substeps", 1))
+        object.__setattr__(self, "substeps", check_int(self.substeps, "substeps", 1, MAX_SUBSTEPS))
         if not isinstance(self.flapping, bool):
             raise ConfigError(f"flapping: expected true or false, found {self.flapping!r}")
         unc = self.uncertainty
@@ -116,11 +141,13 @@ class Scenario:
             if arr.shape != (6, 9) or not np.all(np.isfinite(arr)):
                 raise ConfigError(f"uncertainty: expected a finite 6x9 matrix, found shape {arr.shape}")
             object.__setattr__(self, "uncertainty", tuple(tuple(float(v) for v in row) for row in arr))
-        object.__setattr__(self, "uncertainty_seed", check_int(self.uncertainty_seed, "uncertainty_seed", 0))
+        object.__setattr__(self, "uncertainty_seed", check_seed(self.uncertainty_seed, "uncertainty_seed"))
         if not isinstance(self.wind, WindModel):
             raise ConfigError(f"wind: expected a WindModel, found {type(self.wind).__name__}")
-        object.__setattr__(self, "seed", check_int(self.seed, "seed", 0))
+        object.__setattr__(self, "seed", check_seed(self.seed, "seed"))
         object.__setattr__(self, "divergence_bound", check_real(self.divergence_bound, "divergence_bound", positive=True))
+        object.__setattr__(self, "memory_limit", check_real(self.memory_limit, "memory_limit", positive=True,
+                                                            allow_none=True))
 
     # ------------------------------------------------------------------ helpers
     def lumped(self, airframe: Airframe) -> LumpedDisturbance:
@@ -145,8 +172,37 @@ class Scenario:
             )
         return Ts
 
+    def memory_estimate(self, sample_time: float) -> float:
+        """Bytes one design's run at ``sample_time`` holds: ``(N + 1) x SAMPLE_FLOATS x 8``
+        for the ``N = duration / Ts`` samples, plus the unrolled substeps of the step
+        (``substeps x GRAPH_BYTES_PER_SUBSTEP``)."""
+        samples = self.duration / check_real(sample_time, "sample_time", positive=True) + 1.0
+        return samples * SAMPLE_FLOATS * 8.0 + self.substeps * GRAPH_BYTES_PER_SUBSTEP
+
+    def memory_problem(self, sample_time: float) -> str | None:
+        """Why a run at ``sample_time`` is refused by :attr:`memory_limit`, or None."""
+        if self.memory_limit is None:
+            return None
+        need = self.memory_estimate(sample_time)
+        if need <= self.memory_limit * 1e9:
+            return None
+        return (f"a run of {self.duration:g} s at Ts = {sample_time:g} s with {self.substeps} substep(s) needs "
+                f"about {need / 1e9:.3g} GB ({self.duration / sample_time + 1:.4g} samples x {SAMPLE_FLOATS} "
+                f"floats x 8 bytes per design), above the memory limit of {self.memory_limit:g} GB; shorten "
+                "the run, or raise the limit (memory_limit, null for none)")
+
     def n_steps(self, sample_time: float) -> int:
-        """Number of controller samples ``N = duration / Ts`` (must be a whole number)."""
+        """Number of controller samples ``N = duration / Ts`` (must be a whole number).
+
+        Raises
+        ------
+        SimulationError
+            ``N`` is not whole, or the run would exceed :attr:`memory_limit`
+            (:meth:`memory_problem`), checked before anything is allocated.
+        """
+        problem = self.memory_problem(sample_time)
+        if problem is not None:
+            raise SimulationError(problem)
         n = whole_samples(self.duration, sample_time)
         if n is None:
             raise SimulationError(

@@ -17,10 +17,13 @@ from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
 
+import numpy as np
+
 from ..config import read_yaml_file, validate
 from ..design.spec import load_spec
 from ..errors import ConfigError
 from ..model.airframe import Airframe, load_airframe
+from ..simulation import reference_checks as RC
 from ..simulation import references as R
 from ..simulation.disturbances import WindModel
 from ..simulation.scenario import Scenario, same_sample_time, whole_samples
@@ -142,12 +145,17 @@ def study_from_spec(spec: StudySpec, *, base: str | PathLike[str] = ".", source:
         names.append(dspec.name)
         sample_times.append(dspec.sample_time)
 
-    for Ts in sorted(set([sc.sample_time] if sc.sample_time is not None else sample_times)):
+    grids = sorted(set([sc.sample_time] if sc.sample_time is not None else sample_times))
+    for Ts in grids:
         if whole_samples(sc.duration, Ts) is None:
             raise ConfigError(
                 f"expected a whole number of sample times Ts = {Ts:g} s, found duration {sc.duration:g} s "
                 f"({sc.duration / Ts:.6g} samples)", file=source, key="scenario.duration",
             )
+    window = spec.metrics.window_start
+    if window is not None and window >= sc.duration:
+        raise ConfigError(f"expected a window start before the end of the run (duration {sc.duration:g} s), "
+                          f"found {window:g} s", file=source, key="metrics.window_start")
 
     reference = _reference(sc.reference, source)
     w = sc.wind
@@ -162,8 +170,9 @@ def study_from_spec(spec: StudySpec, *, base: str | PathLike[str] = ".", source:
         reference=reference, duration=sc.duration, sample_time=sc.sample_time, substeps=sc.substeps,
         flapping=sc.flapping, uncertainty=sc.disturbances.uncertainty,
         uncertainty_seed=sc.disturbances.seed, wind=wind, seed=w.seed,
-        divergence_bound=sc.divergence_bound,
+        divergence_bound=sc.divergence_bound, memory_limit=sc.memory_limit,
     )
+    _check_run(scenario, grids, airframe, source, allow_unflyable=sc.allow_unflyable)
     published: dict[str, float] = {}
     if spec.published is not None:
         for name, value in spec.published.rms_position_error.items():
@@ -175,6 +184,27 @@ def study_from_spec(spec: StudySpec, *, base: str | PathLike[str] = ".", source:
             published[name] = float(value)
     return Study(spec=spec, source=source, airframe=airframe, design_paths=tuple(paths),
                  design_names=tuple(names), scenario=scenario, published=published)
+
+
+def _check_run(scenario: Scenario, grids, airframe: Airframe, source: str, *, allow_unflyable: bool) -> None:
+    """Before anything runs: the memory each design's run needs, then the reference on every
+    sample grid (finite, bounded, :func:`~workbench.simulation.reference_checks.check_samples`) and
+    what it demands of the rotor (:func:`~workbench.simulation.reference_checks.check_flyable`)."""
+    for Ts in grids:
+        problem = scenario.memory_problem(Ts)
+        if problem is not None:
+            raise ConfigError(problem.replace("(memory_limit,", "(scenario.memory_limit,"),
+                              file=source, key="scenario.duration")
+    for Ts in grids:
+        t = np.arange(scenario.n_steps(Ts) + 1) * Ts
+        try:
+            refs = RC.check_samples(scenario.reference, t)
+            if not allow_unflyable:
+                RC.check_flyable(scenario.reference, t, airframe, refs=refs)
+        except ConfigError as exc:
+            hint = "" if allow_unflyable or "cannot be flown" not in str(exc) else (
+                "; smooth or slow the reference, or set scenario.allow_unflyable: true to run it anyway")
+            raise ConfigError(f"{exc}{hint}", file=source, key="scenario.reference") from exc
 
 
 def load_study(path: str | PathLike[str]) -> Study:

@@ -13,7 +13,9 @@ Song 2019) names
   ``hover``, ``step``, or ``expressions`` {x, y, z, psi} in t), the ``disturbances``
   (``uncertainty``: ``paper`` (Delta of Eq. 37), ``random`` (seeded), ``none``), the
   ``wind`` (mean, tau_c, sigma, rho, discretisation, seed), ``flapping`` (Eq. 38),
-  ``duration``, ``sample_time``, ``substeps`` and ``divergence_bound``;
+  ``duration``, ``sample_time``, ``substeps`` and ``divergence_bound``; ``memory_limit``
+  (GB a run may need per design, null for none) and ``allow_unflyable`` (run a reference
+  whose acceleration fails :func:`workbench.simulation.reference_checks.check_flyable`);
 * ``metrics``: ``window_start`` of the post-transient RMS;
 * ``simulation``: ``backend`` (compiled | vm | python) and ``chunk``;
 * ``published``: values to compare with, e.g. Table 2's RMS per design name.
@@ -25,11 +27,12 @@ from typing import Annotated, Literal
 
 from pydantic import Field, StrictBool, StrictInt
 
-from ..config import Frozen, PositiveReal, Real, defaults
+from ..config import Frozen, PositiveReal, Real, Seed, defaults
 from ..simulation.disturbances import UNCERTAINTIES, WindModel
 from ..simulation.references import figure_eight
 from ..simulation.rollout import BACKENDS, DEFAULT_CHUNK
-from ..simulation.scenario import Scenario
+from ..simulation.reference_checks import TILT_LIMIT
+from ..simulation.scenario import MAX_SUBSTEPS, Scenario
 
 #: The library's defaults, the one place the paper's numbers are written.
 _FIGURE_EIGHT = defaults(figure_eight)
@@ -120,7 +123,7 @@ class DisturbanceSpec(Frozen):
     """Delta of Eq. (37)."""
 
     uncertainty: Literal[UNCERTAINTIES] = _SCENARIO["uncertainty"]
-    seed: NonNegativeInt = Field(default=0, description="seed of the random Delta")
+    seed: Seed = Field(default=0, description="seed of the random Delta, 0 <= seed < 2**63")
 
 
 class WindSpec(Frozen):
@@ -131,7 +134,7 @@ class WindSpec(Frozen):
     sigma: NonNegativeReal = _WIND["sigma"]
     rho: NonNegativeReal = _WIND["rho"]
     discretisation: Literal[WindModel.DISCRETISATIONS] = _WIND["discretisation"]
-    seed: NonNegativeInt = 0
+    seed: Seed = Field(default=0, description="seed of the wind samples, 0 <= seed < 2**63")
 
 
 class ScenarioSpec(Frozen):
@@ -141,9 +144,16 @@ class ScenarioSpec(Frozen):
     sample_time: PositiveReal | None = Field(
         default=None, description="controller sample time, s; must equal every design's"
     )
-    substeps: PositiveInt = _SCENARIO["substeps"]
+    substeps: Annotated[StrictInt, Field(ge=1, le=MAX_SUBSTEPS)] = Field(
+        default=_SCENARIO["substeps"], description=f"RK4 steps per sample, 1..{MAX_SUBSTEPS} (unrolled in the step)")
     flapping: StrictBool = _SCENARIO["flapping"]
     divergence_bound: PositiveReal = _SCENARIO["divergence_bound"]
+    memory_limit: PositiveReal | None = Field(
+        default=_SCENARIO["memory_limit"],
+        description="GB one design's run may need (samples x states x 8 bytes); null: no limit")
+    allow_unflyable: StrictBool = Field(
+        default=False, description=f"run a reference demanding a thrust below the controller's guard or a "
+        f"tilt above {TILT_LIMIT:g} deg")
     reference: ReferenceSpec = Field(default_factory=lambda: FigureEightSpec(type="figure_eight"))
     disturbances: DisturbanceSpec = Field(default_factory=DisturbanceSpec)
     wind: WindSpec = Field(default_factory=WindSpec)
