@@ -62,6 +62,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         comparison = compare(study, args.output, campaign=campaign, series_every=args.series_every,
                              progress=progress)
     print(comparison.to_text())
+    failures = comparison.failure_summary()
+    if failures is not None:  # a design without a result: the report is written, the run is not a success
+        print(f"error: {failures}", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -79,21 +83,28 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
 
 
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
-    from .campaign.run import campaign_seed, rerun_sample, run_campaign
+    """Exit 0 done, 1 runs could not be made (failed rows, named worker and cause; a
+    resume runs them), 2 bad input (nothing written), 130 Ctrl-C (rows kept, resumable)."""
+    from .campaign.manifest import check_campaign_directory
+    from .campaign.rows import RESULTS
+    from .campaign.run import CampaignFailed, campaign_samples, rerun_sample, run_campaign
 
+    manifest = check_campaign_directory(args.output, RESULTS)  # before anything is written
     if args.rerun is not None:
         from .report import write_study_report
 
         if args.samples is not None:
             raise ConfigError("--rerun re-runs one sample: expected no --samples with it")
         seed = args.seed
-        known = campaign_seed(args.output)
-        if known is not None:  # a campaign directory: its seed, and the report beside it
-            if seed is not None and seed != known:
-                raise ConfigError(f"the campaign in this directory has seed {known}, found --seed {seed}", file=str(args.output))
-            seed = known
+        samples = None
+        if manifest is not None:  # a campaign directory: its seed, its samples, and the report beside it
+            if seed is not None and seed != manifest.seed:
+                raise ConfigError(f"the campaign in this directory has seed {manifest.seed}, found --seed {seed}",
+                                  file=str(args.output))
+            seed = manifest.seed
+            samples = campaign_samples(args.output)
         seed = 0 if seed is None else seed
-        result = rerun_sample(args.study, seed, args.rerun, designs=args.design or None)
+        result = rerun_sample(args.study, seed, args.rerun, designs=args.design or None, samples=samples)
         report = write_study_report(result, args.output / f"rerun_{args.rerun}")
         print(result.to_text())
         print(f"\nsample {args.rerun} (seed {seed}) re-run alone; report: {report.index}")
@@ -102,12 +113,23 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         raise ConfigError("--design selects designs for --rerun; a campaign runs every design of the study")
     if args.samples is None:
         raise ConfigError("--samples N is required (or --rerun ID to re-run one sample)")
+    if args.scheduler is not None and args.workers is not None:
+        raise ConfigError("--workers sets local worker processes: expected no --workers with --scheduler")
     from .report.robustness import write_robustness_report
 
-    campaign = run_campaign(
-        args.study, args.samples, args.output, seed=0 if args.seed is None else args.seed, workers=args.workers,
-        scheduler=args.scheduler, progress=not args.quiet, samples_per_task=args.samples_per_task,
-    )
+    try:
+        campaign = run_campaign(
+            args.study, args.samples, args.output, seed=0 if args.seed is None else args.seed, workers=args.workers,
+            scheduler=args.scheduler, progress=not args.quiet, samples_per_task=args.samples_per_task,
+            ship=not args.no_ship,
+        )
+    except CampaignFailed as exc:
+        print(f"error: campaign incomplete: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"error: interrupted; the rows made so far are kept in {args.output / RESULTS}: "
+              "run the same command again to resume", file=sys.stderr)
+        return 130
     index = write_robustness_report(campaign)
     print(campaign.to_text())
     print(f"\nrows: {campaign.directory / 'samples.csv'}\nreport: {index}")
@@ -132,7 +154,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the checks as JSON")
     p.set_defaults(func=_cmd_verify)
 
-    p = sub.add_parser("compare", help="simulate the designs of a study and write an HTML report")
+    p = sub.add_parser("compare", help="simulate the designs of a study and write an HTML report (exit 0 every "
+                       "design ran, 1 a design failed to synthesise or simulate, 2 bad input)")
     p.add_argument("study", type=Path, help="study YAML file (designs/**/study.yaml)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="report directory")
     p.add_argument("--campaign", type=Path, metavar="DIR", help="add the robustness section of a montecarlo campaign directory")
@@ -147,13 +170,17 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--build", action="store_true", help="also compile the shared library (gcc)")
     p.set_defaults(func=_cmd_codegen)
 
-    p = sub.add_parser("montecarlo", help="robustness campaign over uncertainty, wind and airframe")
+    p = sub.add_parser("montecarlo", help="robustness campaign over uncertainty, wind and airframe (exit 0 done, "
+                       "1 runs could not be made on a worker: run again to resume, 2 bad input, 130 interrupted)")
     p.add_argument("study", type=Path, help="study YAML file (its montecarlo section sets the draws)")
     p.add_argument("--samples", type=int, metavar="N", help="number of samples")
     p.add_argument("--seed", type=int, metavar="S", help="campaign seed (default 0; with --rerun, the campaign's)")
     p.add_argument("--workers", type=int, metavar="W", help="local worker processes (default: all cores)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://127.0.0.1:8786")
-    p.add_argument("--samples-per-task", type=int, default=5, metavar="K", help="samples per task sent to a worker (default 5)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://127.0.0.1:8786; the closed loops "
+                   "are built here and shipped: workers need the workbench package, no study files and no compiler")
+    p.add_argument("--no-ship", action="store_true", help="every worker loads the study files (same path) and compiles "
+                   "its closed loops itself (a C compiler, $CC or gcc, on every worker)")
+    p.add_argument("--samples-per-task", type=int, default=1, metavar="K", help="samples per task sent to a worker (default 1)")
     p.add_argument("--rerun", type=int, metavar="ID", help="re-run sample ID alone: full time series and report in DIR/rerun_ID")
     p.add_argument("--design", action="append", metavar="NAME", help="with --rerun: only this design (repeatable)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="campaign directory")

@@ -4,11 +4,18 @@ Rows (one per sample and design) are appended to ``DIR/samples.csv`` as they arr
 campaign that is stopped and started again with the same ``DIR`` runs only the missing
 rows (a partly written last line is dropped), and at the end the file is rewritten sorted
 by sample and design, so it is the same file whatever the execution.
+
+Three kinds of row: a run that produced a result (``diverged`` 0), a run that diverged or
+a sample whose perturbed airframe is invalid (``diverged`` 1, with the reason), and a run
+that could not be made (``failure`` holds the worker and the cause: no compiler, a full
+disk, a lost worker; no metric is set). A *failed* row is not a result: a resumed
+campaign runs it again, and no statistic reads it.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -23,6 +30,8 @@ __all__ = [
     "ROW_FIELDS",
     "RowWriter",
     "failed_row",
+    "infrastructure_row",
+    "is_failed",
     "read_rows",
     "sample_row",
     "unique_rows",
@@ -34,8 +43,10 @@ __all__ = [
 ROW_FIELDS = (
     "sample", "design", "rms_position_error", "rms_position_error_window", "max_position_error",
     "rms_yaw_error", "rms_control_total", "chattering_total", "diverged", "divergence_time",
-    "divergence_reason", "wind_seed", "mass_factor",
+    "divergence_reason", "wind_seed", "mass_factor", "failure",
 )
+#: The columns of files written before the ``failure`` column (read as rows without one).
+_OLD_FIELDS = ROW_FIELDS[:-1]
 
 
 RESULTS = "samples.csv"
@@ -59,14 +70,30 @@ def sample_row(sample: Sample, design: str, metrics) -> dict:
         "divergence_reason": m.divergence_reason or "",
         "wind_seed": sample.wind_seed,
         "mass_factor": sample.factors["mass"],
+        "failure": "",
     }
 
 
 def failed_row(sample_id: int, design: str, reason: str) -> dict:
     """The row of a sample that produced no result (``reason`` says why); no metric is set."""
     row = {k: None for k in ROW_FIELDS}
-    row.update(sample=sample_id, design=design, diverged=True, divergence_time=0.0, divergence_reason=reason)
+    row.update(sample=sample_id, design=design, diverged=True, divergence_time=0.0, divergence_reason=reason,
+               failure="")
     return row
+
+
+def infrastructure_row(sample_id: int, design: str, cause: str) -> dict:
+    """The row of a run that could not be made (no compiler, full disk, lost worker):
+    ``failure`` is ``cause`` on one line, ``diverged`` and every metric are empty."""
+    row = {k: None for k in ROW_FIELDS}
+    cause = " | ".join(line.strip() for line in str(cause).splitlines() if line.strip()) or "unknown cause"
+    row.update(sample=sample_id, design=design, divergence_reason="", failure=cause)
+    return row
+
+
+def is_failed(row: dict) -> bool:
+    """True for a row of a run that could not be made (:func:`infrastructure_row`)."""
+    return bool(row.get("failure"))
 
 
 # ============================================================================== results file
@@ -80,33 +107,90 @@ def _format(v) -> str:
     return str(v)
 
 
-def _parse(row: dict) -> dict:
+_FLOATS = ("rms_position_error", "rms_position_error_window", "max_position_error", "rms_yaw_error",
+           "rms_control_total", "chattering_total", "divergence_time", "mass_factor")
+
+
+def _parse(row: dict, path: Path, line: int) -> dict:
+    """One line of the file as a row; ConfigError naming the file, the line and the field otherwise."""
     out = dict(row)
-    out["sample"] = int(row["sample"])
-    for k in ("rms_position_error", "rms_position_error_window", "max_position_error", "rms_yaw_error",
-              "rms_control_total", "chattering_total", "divergence_time", "mass_factor"):
-        out[k] = float(row[k]) if row.get(k) not in (None, "") else None
-    out["wind_seed"] = int(row["wind_seed"]) if row.get("wind_seed") not in (None, "") else None
-    out["diverged"] = row["diverged"] == "1"
+    out.setdefault("failure", "")
+
+    def bad(field: str, expected: str):
+        return ConfigError(f"expected {expected}, found {row.get(field)!r:.40}", file=str(path), key=f"line {line}: {field}")
+
+    try:
+        out["sample"] = int(row["sample"])
+    except ValueError:
+        raise bad("sample", "a sample id (an integer >= 0)") from None
+    if out["sample"] < 0:
+        raise bad("sample", "a sample id (an integer >= 0)")
+    if not row["design"]:
+        raise bad("design", "a design name")
+    for k in _FLOATS:
+        try:
+            out[k] = float(row[k]) if row.get(k) not in (None, "") else None
+        except ValueError:
+            raise bad(k, "a number or nothing") from None
+    try:
+        out["wind_seed"] = int(row["wind_seed"]) if row.get("wind_seed") not in (None, "") else None
+    except ValueError:
+        raise bad("wind_seed", "an integer seed or nothing") from None
+    if out["failure"]:
+        if row["diverged"] != "":
+            raise bad("diverged", "nothing in a failed row (a run that could not be made)")
+        out["diverged"] = None
+    elif row["diverged"] in ("0", "1"):
+        out["diverged"] = row["diverged"] == "1"
+    else:
+        raise bad("diverged", "0 or 1")
     return out
 
 
 def read_rows(path: Path) -> list[dict]:
-    """Complete rows of a results file; a partly written last line is dropped (and cut)."""
+    """Complete rows of a results file; a partly written last line is dropped (and cut).
+
+    Raises
+    ------
+    ConfigError
+        The file is not UTF-8 text, has other columns, or a line holds a field that does
+        not read back (the message names the file, the line and the field).
+    """
     if not path.exists():
         return []
-    raw = path.read_bytes()
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"cannot read the campaign rows: {exc.strerror or exc}", file=str(path)) from exc
     keep = raw[: raw.rfind(b"\n") + 1] if raw else b""
-    if len(keep) != len(raw):
+    try:
+        text = keep.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = keep[: exc.start].count(b"\n") + 1
+        raise ConfigError(f"line {line}: expected UTF-8 text of campaign rows, found the byte 0x{keep[exc.start]:02x}",
+                          file=str(path)) from None
+    if "\0" in text:
+        line = text[: text.index("\0")].count("\n") + 1
+        raise ConfigError(f"line {line}: expected text of campaign rows, found a NUL byte", file=str(path))
+    try:
+        reader = csv.DictReader(io.StringIO(text, newline=""))
+        if reader.fieldnames is None:
+            return []
+        if tuple(reader.fieldnames) not in (ROW_FIELDS, _OLD_FIELDS):
+            raise ConfigError(f"line 1: expected the columns {', '.join(ROW_FIELDS)}, found {', '.join(reader.fieldnames):.200}",
+                              file=str(path))
+        rows = []
+        for r in reader:
+            if len(r) != len(reader.fieldnames) or None in r.values():
+                raise ConfigError(f"line {reader.line_num}: expected {len(reader.fieldnames)} fields, found another number",
+                                  file=str(path))
+            rows.append(_parse(r, path, reader.line_num))
+    except csv.Error as exc:
+        raise ConfigError(f"line {reader.line_num}: expected CSV rows, found {exc}", file=str(path)) from None
+    if len(keep) != len(raw):  # only once the rest reads back: a refused file is left as it was
         with path.open("r+b") as fh:
             fh.truncate(len(keep))
-    text = keep.decode("utf-8")
-    reader = csv.DictReader(text.splitlines())
-    if reader.fieldnames is None:
-        return []
-    if tuple(reader.fieldnames) != ROW_FIELDS:
-        raise ConfigError(f"expected the columns {', '.join(ROW_FIELDS)}, found {', '.join(reader.fieldnames)}", file=str(path))
-    return [_parse(r) for r in reader if len(r) == len(ROW_FIELDS) and None not in r.values()]
+    return rows
 
 
 class RowWriter:
@@ -114,6 +198,11 @@ class RowWriter:
 
     def __init__(self, path: Path):
         new = not path.exists() or path.stat().st_size == 0
+        if not new:
+            with path.open(encoding="utf-8", newline="") as fh:
+                header = next(csv.reader(fh), None)
+            if header is not None and tuple(header) == _OLD_FIELDS:  # a file of before the failure column
+                write_sorted(path, read_rows(path), ())
         self._fh = path.open("a", newline="", encoding="utf-8")
         self._w = csv.writer(self._fh)
         if new:
@@ -144,11 +233,11 @@ def write_sorted(path: Path, rows: list[dict], order: Sequence[str]) -> None:
 
 
 def unique_rows(rows: list[dict]) -> list[dict]:
-    """The first row of each (sample, design)."""
-    seen, out = set(), []
+    """The first row of each (sample, design), a result preferred to a failed row (a run
+    made again after a failure replaces it)."""
+    first: dict[tuple, dict] = {}
     for r in rows:
         key = (r["sample"], r["design"])
-        if key not in seen:
-            seen.add(key)
-            out.append(r)
-    return out
+        if key not in first or (is_failed(first[key]) and not is_failed(r)):
+            first[key] = r
+    return list(first.values())

@@ -1,19 +1,24 @@
 """Running, resuming, loading and re-running campaigns, on local cores or a Dask cluster.
 
 :func:`run_campaign` draws every sample of every design (:mod:`~workbench.campaign.sampling`),
-hands them in tasks to the workers (:mod:`~workbench.campaign.worker`): the same process, a
-process pool, or a Dask scheduler, and appends their rows to ``samples.csv`` as they arrive
-(:mod:`~workbench.campaign.rows`). A campaign directory holds ``campaign.json`` (the study,
-its hash, the seed) so that a stopped campaign resumes with the same draws, and
+builds each design's compiled closed loop once, here, and hands the samples in tasks to the
+workers (:mod:`~workbench.campaign.worker`): the same process, a process pool, or a Dask
+scheduler, which receive the built loops (:mod:`~workbench.campaign.shipping`) and append
+their rows to ``samples.csv`` as they arrive (:mod:`~workbench.campaign.rows`). A campaign
+directory holds ``campaign.json`` (:mod:`~workbench.campaign.manifest`: the study, its
+hash, the seed) so that a stopped campaign resumes with the same draws, and
 :func:`load_campaign` reads it back as a :class:`~workbench.campaign.CampaignResult`.
 :func:`rerun_sample` runs one sample alone with its full time series.
+
+A run that could not be made (no compiler, a full disk, a lost worker) is a *failed* row:
+the campaign then raises :class:`CampaignFailed` after writing every row it has, a resume
+runs the failed rows again, and no statistic is computed while one is left.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
-import json
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -22,31 +27,50 @@ from multiprocessing import get_context
 from os import PathLike
 from pathlib import Path
 
-from ..config import check_int
+from ..config import check_int, check_seed
 from ..errors import ConfigError, SimulationError
+from ..simulation.rollout import DEFAULT_CHUNK
 from ..study.loading import Study, load_study
 from ..study.run import StudyResult, run_design
-from .rows import RESULTS, read_rows, unique_rows, write_sorted, RowWriter
+from .manifest import MANIFEST, check_campaign_directory, read_manifest, write_manifest
+from .rows import RESULTS, RowWriter, infrastructure_row, is_failed, read_rows, unique_rows, write_sorted
 from .sampling import draw_sample
+from .shipping import WorkerKit, pack_kit, ship_loop
 from .summary import CampaignResult
-from .worker import run_samples
+from .worker import INFRASTRUCTURE_ERRORS, build_loops, install_kit, run_kit_samples, run_rows, run_samples, worker_name
 
 __all__ = [
+    "CampaignFailed",
+    "campaign_samples",
     "campaign_seed",
     "check_campaign_of",
     "MANIFEST",
     "load_campaign",
     "rerun_sample",
     "run_campaign",
+    "study_hash",
 ]
 
 
-MANIFEST = "campaign.json"
+class CampaignFailed(SimulationError):
+    """Runs of a campaign could not be made (no compiler, a full disk, a lost worker).
+
+    Every row that was made is on disk, the failed ones as *failed* rows; running the same
+    campaign again runs those. Attributes: ``directory``, ``failed`` (number of failed
+    runs), ``total`` (runs of the campaign) and ``cause`` (the first failure: the worker
+    and the error).
+    """
+
+    def __init__(self, message: str = "", *, directory: str | None = None, failed: int = 0, total: int = 0,
+                 cause: str = "", file: str | None = None, key: str | None = None):
+        super().__init__(message, file=file, key=key)
+        self.directory, self.failed, self.total, self.cause = directory, failed, total, cause
 
 
-# ============================================================================== workers
-def _study_hash(path: Path, study: Study | None = None) -> str:
-    """sha256 over the study file and every file it names (so a resumed campaign is the same)."""
+# ============================================================================== the study
+def study_hash(path: str | PathLike[str], study: Study | None = None) -> str:
+    """sha256 over the study file and every file it names, by file name and content (not
+    by path): a resumed campaign is the same, and a moved one still is."""
     study = load_study(path) if study is None else study
     h = hashlib.sha256()
     files = [Path(path), Path(study.airframe.source or "")] + list(study.design_paths)
@@ -56,22 +80,12 @@ def _study_hash(path: Path, study: Study | None = None) -> str:
     return h.hexdigest()
 
 
-# ============================================================================== running
-def _manifest(out: Path, study_path: Path, study_hash: str, seed: int) -> None:
-    man = out / MANIFEST
-    want = {"study": str(study_path), "study_hash": study_hash, "seed": int(seed)}
-    if not man.exists() and (out / RESULTS).exists():
-        raise ConfigError(f"holds a {RESULTS} without {MANIFEST}: its seed and study are unknown; "
-                          "expected a campaign directory written by workbench, or an empty one", file=str(out))
-    if man.exists():
-        have = json.loads(man.read_text())
-        if have.get("study_hash") != study_hash or have.get("seed") != int(seed):
-            raise ConfigError(
-                f"holds a campaign of another study or seed ({have.get('study')}, seed {have.get('seed')}); "
-                "expected the same study files and seed to resume, or use another directory", file=str(out),
-            )
-    else:
-        man.write_text(json.dumps(want, indent=2))
+def _check_resume(out: Path, manifest, shash: str, seed: int) -> None:
+    if manifest is not None and (manifest.study_hash != shash or manifest.seed != int(seed)):
+        raise ConfigError(
+            f"holds a campaign of another study or seed ({manifest.stored}, seed {manifest.seed}); "
+            "expected the same study files and seed to resume, or use another directory", file=str(out),
+        )
 
 
 def _chunks(pairs: dict[int, list[str]], size: int) -> list[tuple[list[int], list[str]]]:
@@ -86,6 +100,33 @@ def _chunks(pairs: dict[int, list[str]], size: int) -> list[tuple[list[int], lis
     return tasks
 
 
+class _Bar:
+    """The progress bar of a campaign: one tick per sample, the time left from the samples
+    completed since the first one (not from the start-up, which builds the loops)."""
+
+    def __init__(self, total: int, done: int):
+        from tqdm import tqdm  # only when a bar is asked for
+
+        self.done = done
+        self.bar = tqdm(total=total, initial=done, unit="sample", desc="campaign")
+        self.bar.set_postfix_str("building the closed loops")
+        self.started = False
+
+    def __call__(self, done: int, total: int) -> None:
+        if not self.started:  # the clock starts at the first completed sample
+            self.started = True
+            self.bar.set_postfix_str("")
+            self.bar.reset(total=total)
+            self.bar.initial = self.bar.n = self.bar.last_print_n = done
+            self.bar.refresh()
+        else:
+            self.bar.update(done - self.bar.n)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+# ============================================================================== running
 def run_campaign(
     study_path: str | PathLike[str],
     samples: int,
@@ -94,9 +135,10 @@ def run_campaign(
     seed: int = 0,
     workers: int | None = None,
     scheduler: str | None = None,
-    samples_per_task: int = 5,
+    samples_per_task: int = 1,
     cache_dir: str | PathLike[str] | None = None,
     progress: Callable[[int, int], None] | bool = False,
+    ship: bool = True,
 ) -> CampaignResult:
     """Run (or resume) a campaign and return its rows.
 
@@ -107,144 +149,276 @@ def run_campaign(
     samples : int
         Number of samples N (ids 0 .. N-1).
     out_dir : path
-        Results directory (``samples.csv``, ``campaign.json``); an existing one is resumed.
+        Results directory (``samples.csv``, ``campaign.json``); an existing campaign is
+        resumed (its missing and failed rows are run). A directory that holds a study
+        report or rows of no campaign is refused before anything is written.
     seed : int
         Campaign seed.
     workers : int, optional
         Local worker processes (default: the number of cores); 1 runs in this process.
+        Not used with ``scheduler``.
     scheduler : str, optional
-        Address of a Dask distributed scheduler (``tcp://HOST:PORT``); the workers must see
-        the same files (shared file system).
+        Address of a Dask distributed scheduler (``tcp://HOST:PORT``).
     samples_per_task : int
-        Samples per task sent to a worker.
+        Samples per task sent to a worker (default 1: a tick of the progress per sample).
+    cache_dir : path, optional
+        Build cache of this process and of the workers (default ``$WORKBENCH_CACHE`` or
+        ``./.workbench_cache`` of each process).
     progress : callable or bool
-        ``progress(done, total)`` after each row, or True for a progress bar with the time
-        left.
+        ``progress(done, total)`` in samples, after each completed sample, or True for a
+        progress bar with the time left.
+    ship : bool
+        Build the compiled loops here and ship them to the workers (default), which then
+        need neither the study files nor a compiler (a worker of another machine type
+        builds for itself). False: every worker process loads the study from its path
+        and builds (the same files at the same path, a C compiler on every worker).
+
+    Raises
+    ------
+    CampaignFailed
+        Runs could not be made (their rows are *failed*, with the worker and the cause);
+        every other row is kept, and running the campaign again runs the failed ones.
+        Also when this process cannot build the loops (no compiler here).
+    ConfigError
+        Bad arguments, study files, or a directory that is not a campaign's (nothing is
+        written then).
+    KeyboardInterrupt
+        Ctrl-C: the rows made so far are on disk; running the campaign again resumes it.
     """
     t0 = time.perf_counter()
     check_int(samples, "samples", 1)
-    check_int(seed, "seed", 0)
+    check_seed(seed, "seed")
     check_int(samples_per_task, "samples_per_task", 1)
     if workers is not None:
         check_int(workers, "workers", 1)
     study_path = Path(study_path).resolve()
     study = load_study(study_path)
-    shash = _study_hash(study_path, study)
+    shash = study_hash(study_path, study)
     out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"cannot create the campaign directory: {exc.strerror}", file=str(out)) from exc
-    _manifest(out, study_path, shash, seed)
+    manifest = check_campaign_directory(out, RESULTS)
+    _check_resume(out, manifest, shash, seed)
     results = out / RESULTS
     rows = unique_rows(read_rows(results))  # every row on disk is kept, also beyond `samples`
-    done = {(r["sample"], r["design"]) for r in rows}
+    done = {(r["sample"], r["design"]) for r in rows if not is_failed(r)}
     missing: dict[int, list[str]] = {}
     for sid in range(samples):
         names = [n for n in study.design_names if (sid, n) not in done]
         if names:
             missing[sid] = names
-    total = samples * len(study.design_names)
     tasks = _chunks(missing, samples_per_task)
     cache = None if cache_dir is None else str(Path(cache_dir).resolve())
-    bar = None
-    if progress is True:
-        from tqdm import tqdm
-
-        bar = tqdm(total=total, initial=len(done), unit="run", desc="campaign")
-        progress = lambda d, t: bar.update(1)  # noqa: E731
-    writer = RowWriter(results)
-    count = len(rows)
-
-    def take(new_rows):
-        nonlocal count
-        for r in new_rows:
-            if (r["sample"], r["design"]) in done:  # never twice (e.g. a task retried by Dask)
-                continue
-            done.add((r["sample"], r["design"]))
-            writer.write(r)
-            rows.append(r)
-            count += 1
-            if progress:
-                progress(count, total)
-
+    local = scheduler is None and (workers or os.cpu_count() or 1) == 1
+    bar = _Bar(samples, samples - len(missing)) if progress is True and tasks else None
+    report = bar if bar is not None else (progress or None)
     try:
-        args = (str(study_path), shash, int(seed))
-        if tasks and scheduler is not None:
+        kit = loops = None
+        if tasks and (ship or local):
             try:
-                from distributed import Client
-                from distributed import as_completed as dask_completed
-            except ImportError as exc:  # pragma: no cover - a dependency of the project
-                raise SimulationError(f"--scheduler needs dask.distributed: {exc}") from exc
-            try:
-                client = Client(scheduler, timeout=30)
-            except (OSError, ValueError, TypeError) as exc:
-                raise SimulationError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from exc
-            try:
-                futures = [client.submit(run_samples, *args, sids, names, cache, pure=False) for sids, names in tasks]
-                for fut in dask_completed(futures):
-                    take(fut.result())
-            finally:
-                client.close()
-        elif tasks and (workers or os.cpu_count() or 1) == 1:
-            for sids, names in tasks:
-                take(run_samples(*args, sids, names, cache))
-        elif tasks:
-            n = workers or os.cpu_count() or 1
-            pool = ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"))
-            try:
-                futures = [pool.submit(run_samples, *args, sids, names, cache) for sids, names in tasks]
-                for fut in as_completed(futures):
-                    take(fut.result())
-            finally:  # on an error or Ctrl-C do not wait for the queued tasks
-                pool.shutdown(wait=True, cancel_futures=True)
+                loops = build_loops(study)
+                shipped = {n: ship_loop(loop, DEFAULT_CHUNK, cache_dir=cache) for n, loop in loops.items()}
+            except INFRASTRUCTURE_ERRORS as exc:
+                raise CampaignFailed(f"this process ({worker_name()}) cannot build the closed loops: "
+                                     f"{type(exc).__name__}: {exc}", directory=str(out), total=len(study.design_names) * samples,
+                                     cause=str(exc), file=str(out)) from exc
+            loops = shipped
+            if not local:
+                kit = pack_kit(WorkerKit(study=study, study_hash=shash, loops=shipped))
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"cannot create the campaign directory: {exc.strerror}", file=str(out)) from exc
+        if manifest is None:
+            write_manifest(out, study_path, shash, seed)
+        rows = _execute(study, study_path, shash, seed, samples, tasks, rows, missing, results, cache, scheduler,
+                        workers, local, loops, kit, report)
     finally:
-        writer.close()
         if bar is not None:
             bar.close()
     write_sorted(results, rows, study.design_names)
     rows = [r for r in read_rows(results) if r["sample"] < samples]
+    failed = [r for r in rows if is_failed(r)]
+    if failed:
+        raise CampaignFailed(
+            f"{len(failed)} of {samples * len(study.design_names)} runs could not be made and are failed rows "
+            f"(first: sample {failed[0]['sample']}, {failed[0]['design']}: {failed[0]['failure']:.400}); "
+            "fix the workers and run the same campaign again to run them",
+            directory=str(out), failed=len(failed), total=samples * len(study.design_names),
+            cause=failed[0]["failure"], file=str(out),
+        )
     return CampaignResult(study=study, seed=seed, samples=samples, rows=tuple(rows), directory=out,
                           timing={"total": time.perf_counter() - t0})
 
 
-def load_campaign(out_dir: str | PathLike[str]) -> CampaignResult:
-    """Read a campaign directory written by :func:`run_campaign`."""
+def _execute(study, study_path, shash, seed, n_samples, tasks, rows, missing, results, cache, scheduler, workers,
+             local, loops, kit, report) -> list[dict]:
+    """Run the tasks where they go and take their rows as they arrive; returns every row."""
+    pending = {sid: set(names) for sid, names in missing.items()}
+    done_samples = [n_samples - len(pending)]
+    by_key = {(r["sample"], r["design"]): i for i, r in enumerate(rows)}
+    writer = RowWriter(results)
+
+    def take(new_rows):
+        for r in new_rows:
+            key = (r["sample"], r["design"])
+            if key in by_key and not is_failed(rows[by_key[key]]):  # never twice (a task retried by Dask)
+                continue
+            writer.write(r)
+            if key in by_key:
+                rows[by_key[key]] = r  # a failed row run again
+            else:
+                by_key[key] = len(rows)
+                rows.append(r)
+            left = pending.get(r["sample"])
+            if left is not None:
+                left.discard(r["design"])
+                if not left:
+                    del pending[r["sample"]]
+                    done_samples[0] += 1
+                    if report:
+                        report(done_samples[0], n_samples)
+
+    def lost(sids, names, what, exc):
+        take([infrastructure_row(s, n, f"{what}: {type(exc).__name__}: {exc}") for s in sids for n in names])
+
+    try:
+        if not tasks:
+            return rows
+        if local:
+            for sids, names in tasks:
+                take(run_rows(study, loops, seed, sids, names, cache))
+        elif scheduler is not None:
+            _dask(scheduler, tasks, kit, (str(study_path), shash, int(seed)), cache, take, lost)
+        else:
+            n = workers or os.cpu_count() or 1
+            init = {} if kit is None else {"initializer": install_kit, "initargs": kit}
+            pool = ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"), **init)
+            try:
+                if kit is None:
+                    futures = {pool.submit(run_samples, str(study_path), shash, int(seed), sids, names, cache): (sids, names)
+                               for sids, names in tasks}
+                else:
+                    futures = {pool.submit(run_kit_samples, None, kit[1], int(seed), sids, names, cache): (sids, names)
+                               for sids, names in tasks}
+                for fut in as_completed(futures):
+                    try:
+                        got = fut.result()
+                    except Exception as exc:  # a local worker process lost (killed, out of memory)
+                        lost(*futures[fut], "a local worker process", exc)
+                        continue
+                    take(got)
+            finally:  # on an error or Ctrl-C do not wait for the queued tasks
+                pool.shutdown(wait=True, cancel_futures=True)
+    finally:
+        writer.close()
+    return rows
+
+
+def _dask(scheduler, tasks, kit, args, cache, take, lost) -> None:
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+    except ImportError as exc:  # pragma: no cover - a dependency of the project
+        raise SimulationError(f"--scheduler needs dask.distributed: {exc}") from exc
+    try:
+        client = Client(scheduler, timeout=30)
+    except (OSError, ValueError, TypeError) as exc:
+        raise SimulationError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from exc
+    try:
+        if kit is None:
+            futures = {client.submit(run_samples, *args, sids, names, cache, pure=False): (sids, names)
+                       for sids, names in tasks}
+        else:
+            data = client.scatter(kit[0], broadcast=True)  # once to every worker, not once per task
+            futures = {client.submit(run_kit_samples, data, kit[1], args[2], sids, names, cache, pure=False): (sids, names)
+                       for sids, names in tasks}
+        for fut in dask_completed(list(futures)):
+            try:
+                got = fut.result()
+            except Exception as exc:  # e.g. KilledWorker: the task's workers kept dying
+                lost(*futures[fut], f"dask task {fut.key} at {scheduler}", exc)
+                continue
+            take(got)
+    finally:
+        client.close()
+
+
+# ============================================================================== reading
+def load_campaign(out_dir: str | PathLike[str], study: str | PathLike[str] | None = None) -> CampaignResult:
+    """Read a campaign directory written by :func:`run_campaign`.
+
+    Parameters
+    ----------
+    out_dir : path
+        The campaign directory.
+    study : path, optional
+        The study file to read it with (default: the one ``campaign.json`` names, relative
+        to the directory); its files must be the ones the campaign ran (same hash).
+
+    Raises
+    ------
+    ConfigError
+        Not a campaign directory, a corrupt ``campaign.json`` or ``samples.csv`` (the file,
+        the line, the field), or study files that changed.
+    CampaignFailed
+        The campaign holds failed rows (runs that could not be made): resume it first.
+    """
     out = Path(out_dir)
-    man = out / MANIFEST
-    if not man.exists():
-        raise ConfigError("not a campaign directory (no campaign.json)", file=str(out))
-    info = json.loads(man.read_text())
-    study = load_study(info["study"])
-    if _study_hash(Path(info["study"]), study) != info.get("study_hash"):
-        raise ConfigError(f"the study files of this campaign ({info['study']}) changed since it ran; "
+    manifest = read_manifest(out)
+    if manifest is None:
+        raise ConfigError(f"not a campaign directory (no {MANIFEST})", file=str(out))
+    path = manifest.study if study is None else Path(study)
+    if not path.is_file():
+        raise ConfigError(f"names the study {manifest.stored}, found no such file ({path}); expected the campaign's "
+                          "study beside it as when it ran, or pass the study file", file=str(out / MANIFEST), key="study")
+    loaded = load_study(path)
+    if study_hash(path, loaded) != manifest.study_hash:
+        raise ConfigError(f"the study files of this campaign ({path}) changed since it ran; "
                           "expected the files it was run with", file=str(out))
     rows = unique_rows(read_rows(out / RESULTS))
+    failed = [r for r in rows if is_failed(r)]
+    if failed:
+        raise CampaignFailed(f"holds {len(failed)} failed rows (runs that could not be made, first: "
+                             f"{failed[0]['failure']:.300}); run the campaign again to complete it",
+                             directory=str(out), failed=len(failed), total=len(rows), cause=failed[0]["failure"],
+                             file=str(out))
     n = 1 + max((r["sample"] for r in rows), default=-1)
-    return CampaignResult(study=study, seed=int(info["seed"]), samples=n, rows=tuple(rows), directory=out)
+    return CampaignResult(study=loaded, seed=manifest.seed, samples=n, rows=tuple(rows), directory=out)
 
 
 def campaign_seed(out_dir: str | PathLike[str]) -> int | None:
     """The seed of the campaign in ``out_dir``, or None when it holds no campaign."""
-    man = Path(out_dir) / MANIFEST
-    if not man.exists():
-        return None
-    return int(json.loads(man.read_text())["seed"])
+    manifest = read_manifest(out_dir)
+    return None if manifest is None else manifest.seed
+
+
+def campaign_samples(out_dir: str | PathLike[str]) -> int:
+    """The number of samples of the campaign in ``out_dir`` (1 + its largest sample id in
+    ``samples.csv``; 0 when it has none)."""
+    rows = read_rows(Path(out_dir) / RESULTS)
+    return 1 + max((r["sample"] for r in rows), default=-1)
 
 
 def check_campaign_of(campaign: CampaignResult, study_path: str | PathLike[str]) -> None:
-    """Raise :class:`ConfigError` unless ``campaign`` was run on the study file ``study_path``."""
-    if Path(campaign.study.source).resolve() != Path(study_path).resolve():
-        raise ConfigError(f"is a campaign of {campaign.study.source}, not of {study_path}",
+    """Raise :class:`ConfigError` unless ``campaign`` was run on the study ``study_path``:
+    the same files by name and content (:func:`study_hash`), wherever they are now."""
+    if Path(campaign.study.source).resolve() == Path(study_path).resolve():
+        return
+    if study_hash(campaign.study.source, campaign.study) != study_hash(study_path):
+        raise ConfigError(f"is a campaign of {campaign.study.source}, not of {study_path} (other files)",
                           file=str(campaign.directory))
 
 
 def rerun_sample(study_path: str | PathLike[str], seed: int, sample_id: int, *, designs: Sequence[str] | None = None,
-                 cache_dir: str | PathLike[str] | None = None) -> StudyResult:
+                 cache_dir: str | PathLike[str] | None = None, samples: int | None = None) -> StudyResult:
     """Re-run one sample alone, with full time series, as a :class:`StudyResult` (for the
-    study report): the worst sample of a design, found by its id."""
-    check_int(seed, "seed", 0)
+    study report): the worst sample of a design, found by its id.
+
+    ``samples``, when given (the campaign's, :func:`campaign_samples`), bounds the id:
+    a sample the campaign does not have is a :class:`ConfigError`."""
+    check_seed(seed, "seed")
     check_int(sample_id, "rerun", 0)
+    if samples is not None and sample_id >= samples:
+        raise ConfigError(f"rerun: expected a sample id of the campaign (0 .. {samples - 1}), found {sample_id}")
     study = load_study(study_path)
     names = list(designs) if designs else list(study.design_names)
     unknown = [n for n in names if n not in study.design_names]

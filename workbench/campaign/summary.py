@@ -16,7 +16,7 @@ import numpy as np
 
 from ..notebook import html_table
 from ..study.loading import Study
-from .rows import ROW_FIELDS
+from .rows import ROW_FIELDS, is_failed
 
 __all__ = [
     "CampaignResult",
@@ -58,8 +58,11 @@ def _bootstrap_ci(values: np.ndarray, stat, rng: np.random.Generator, n: int = 2
 def summarise(rows: Iterable[dict], order: Sequence[str], *, seed: int = 0) -> list[DesignSummary]:
     """Per design: percentiles of the RMS of the runs that did not diverge, the failure
     rate with the failing sample ids, mean and median with bootstrap 95 % intervals (seeded),
-    and the worst sample (the first failure, else the largest RMS)."""
-    rows = list(rows)
+    and the worst sample (the first failure, else the largest RMS).
+
+    Failed rows (runs that could not be made, :func:`~workbench.campaign.rows.is_failed`)
+    are no samples: they count neither as runs nor as failures."""
+    rows = [r for r in rows if not is_failed(r)]
     out = []
     for k, name in enumerate(order):
         mine = sorted((r for r in rows if r["design"] == name), key=lambda r: r["sample"])

@@ -1,9 +1,17 @@
-"""The work of one process of a campaign: build the closed loops once, run samples.
+"""The work of one process of a campaign: run samples on built closed loops.
 
 The controllers are the study's designs, built for the study's airframe: only the plant
 varies. Each design's closed loop is compiled once with the plant's numbers as an input
 (:class:`workbench.simulation.ClosedLoop` with ``parametric=True``) and reused for every
-sample.
+sample. The loops come either from the client, shipped with their compiled libraries
+(:func:`run_kit_samples`, :mod:`~workbench.campaign.shipping`), or are built by the worker
+from the study files (:func:`run_samples`: the files at the same path, a C compiler).
+
+A run ends in one of three rows (:mod:`~workbench.campaign.rows`): a result; a
+divergence (or an invalid perturbed airframe: a property of the design and the sample);
+or a *failed* row when the run could not be made at all: no compiler, a full or read-only
+cache, no memory, a worker that cannot load the study. A failed row names the worker and
+the cause, and is never a result.
 """
 
 from __future__ import annotations
@@ -11,22 +19,36 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import dataclasses
+import os
+import signal
+import socket
+import sys
 from collections.abc import Sequence
 from functools import lru_cache
 
 import numpy as np
 
 from ..design.build import load_design
-from ..errors import ConfigError, WorkbenchError
+from ..errors import CodegenError, ConfigError, WorkbenchError
 from ..simulation.closed_loop import ClosedLoop
 from ..simulation.metrics import compute_metrics
-from ..study.loading import load_study
-from .rows import failed_row, sample_row
+from ..study.loading import Study, load_study
+from .rows import failed_row, infrastructure_row, sample_row
 from .sampling import draw_sample
+from .shipping import WorkerKit, unpack_kit
 
 __all__ = [
+    "INFRASTRUCTURE_ERRORS",
+    "build_loops",
+    "install_kit",
+    "run_kit_samples",
+    "run_rows",
     "run_samples",
+    "worker_name",
 ]
+
+#: Errors of the machine, not of the design or the sample: the run could not be made.
+INFRASTRUCTURE_ERRORS: tuple[type[BaseException], ...] = (CodegenError, OSError, MemoryError)
 
 
 @lru_cache(maxsize=1)
@@ -48,38 +70,47 @@ def _keep_arrays_in_heap() -> bool:
         return False
 
 
-@lru_cache(maxsize=4)
-def _context(study_path: str, study_hash: str, cache_dir: str | None):
-    """Per process: the study, its designs and their compiled parametric loops (built once).
+def worker_name() -> str:
+    """This process as a failure names it: its Dask worker address, else pid and host."""
+    dist = sys.modules.get("distributed")  # imported by a Dask worker; never imported here
+    if dist is not None:
+        try:
+            return f"dask worker {dist.get_worker().address}"
+        except ValueError:
+            pass
+    return f"process {os.getpid()} on {socket.gethostname()}"
 
-    Keyed by the study's content hash, so a changed file is never served stale.
-    """
-    study = load_study(study_path)
+
+def _cause(exc: BaseException) -> str:
+    return f"{worker_name()}: {type(exc).__name__}: {exc}"
+
+
+def build_loops(study: Study) -> dict[str, ClosedLoop]:
+    """Each design of ``study`` as its parametric closed loop (synthesis; not compiled yet)."""
     loops = {}
     for path, name in zip(study.design_paths, study.design_names):
         design = load_design(path, airframe=study.airframe)
-        loop = ClosedLoop.for_scenario(design, study.scenario, parametric=True)
-        loops[name] = loop
-    return study, loops
+        loops[name] = ClosedLoop.for_scenario(design, study.scenario, parametric=True)
+    return loops
 
 
-def run_samples(
-    study_path: str,
-    study_hash: str,
-    seed: int,
-    sample_ids: Sequence[int],
-    designs: Sequence[str] | None = None,
-    cache_dir: str | None = None,
-) -> list[dict]:
-    """Run ``designs`` (default all) on ``sample_ids``: the task a worker executes.
+@lru_cache(maxsize=4)
+def _context(study_path: str, study_hash: str, cache_dir: str | None):
+    """Per process: the study and its designs' loops (built once), keyed by the study's
+    content hash, so a changed file is never served stale."""
+    study = load_study(study_path)
+    return study, build_loops(study)
 
-    A module-level function of plain arguments, so that local process pools and Dask
-    workers can run it unchanged. Returns one row per (sample, design); a sample whose
-    perturbed airframe is invalid is a failure row for every design, never an exception.
+
+def run_rows(study: Study, loops: dict, seed: int, sample_ids: Sequence[int], names: Sequence[str],
+             cache_dir: str | None = None) -> list[dict]:
+    """Run ``names`` on ``sample_ids`` with built ``loops``: one row per (sample, design).
+
+    A sample whose perturbed airframe is invalid is a diverged row for every design; a
+    run that raises :data:`INFRASTRUCTURE_ERRORS` (or any error that is not the
+    workbench's) is a failed row naming this worker and the cause; never an exception.
     """
     _keep_arrays_in_heap()
-    study, loops = _context(str(study_path), study_hash, cache_dir)
-    names = list(designs) if designs is not None else list(study.design_names)
     window = study.window_start
     rows = []
     for sid in sample_ids:
@@ -97,6 +128,74 @@ def run_samples(
                     design_name=name, plant=plant,
                 )
                 rows.append(sample_row(sample, name, compute_metrics(res, window_start=window)))
+            except INFRASTRUCTURE_ERRORS as exc:
+                rows.append(infrastructure_row(sid, name, _cause(exc)))
             except (WorkbenchError, np.linalg.LinAlgError, FloatingPointError) as exc:
                 rows.append(failed_row(sid, name, f"{type(exc).__name__}: {exc}"))
+            except Exception as exc:  # not a result whatever it is: the run could not be made
+                rows.append(infrastructure_row(sid, name, _cause(exc)))
     return rows
+
+
+def run_samples(
+    study_path: str,
+    study_hash: str,
+    seed: int,
+    sample_ids: Sequence[int],
+    designs: Sequence[str] | None = None,
+    cache_dir: str | None = None,
+) -> list[dict]:
+    """Run ``designs`` (default all) on ``sample_ids``, building the loops here from the
+    study file (the worker sees the files and has a compiler).
+
+    A module-level function of plain arguments, so that local process pools and Dask
+    workers can run it unchanged. Returns one row per (sample, design); a worker that
+    cannot load the study or build a loop returns failed rows (:func:`run_rows`).
+    """
+    try:
+        study, loops = _context(str(study_path), study_hash, cache_dir)
+    except Exception as exc:  # the study builds on the client: here it is the worker's environment
+        if designs is None:
+            raise
+        return [infrastructure_row(sid, n, _cause(exc)) for sid in sample_ids for n in designs]
+    names = list(designs) if designs is not None else list(study.design_names)
+    return run_rows(study, loops, seed, sample_ids, names, cache_dir)
+
+
+# ------------------------------------------------------------------ shipped loops
+_KITS: dict[str, WorkerKit] = {}
+_INSTALLED: dict[str, bytes] = {}
+
+
+def install_kit(data: bytes, digest: str) -> None:
+    """Keep a kit's bytes in this process (the initializer of a local worker process,
+    which also leaves Ctrl-C to the client: the client stops the campaign)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _INSTALLED[digest] = data
+
+
+def _kit(data: bytes | None, digest: str) -> WorkerKit:
+    kit = _KITS.get(digest)
+    if kit is None:
+        data = _INSTALLED.get(digest) if data is None else data
+        if data is None:
+            raise LookupError(f"no campaign kit {digest[:12]} in this process")
+        kit = unpack_kit(data)
+        _KITS.clear()  # one campaign at a time per process
+        _KITS[digest] = kit
+    return kit
+
+
+def run_kit_samples(data: bytes | None, digest: str, seed: int, sample_ids: Sequence[int],
+                    designs: Sequence[str], cache_dir: str | None = None) -> list[dict]:
+    """Run ``designs`` on ``sample_ids`` with the loops the client shipped.
+
+    ``data`` is the kit's bytes (:func:`~workbench.campaign.shipping.pack_kit`), or None for
+    the kit :func:`install_kit` put in this process; it is unpickled once per process.
+    A kit that cannot be loaded gives failed rows naming this worker.
+    """
+    try:
+        kit = _kit(data, digest)
+    except Exception as exc:
+        return [infrastructure_row(sid, n, _cause(exc)) for sid in sample_ids for n in designs]
+    return run_rows(kit.study, kit.loops, seed, sample_ids, list(designs), cache_dir)

@@ -1,4 +1,4 @@
-"""Compile a generated controller library with gcc (``subprocess.run([...])``, no shell)."""
+"""Compile a generated controller library with ``$CC`` (default gcc; ``subprocess.run([...])``, no shell)."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from os import PathLike
 from pathlib import Path
 
 from ..errors import CodegenError
+from ..simulation.build_cache import default_compiler
 
 __all__ = ["CFLAGS", "LAW_CFLAGS", "build_c", "read_manifest"]
 
@@ -39,7 +40,9 @@ def _run(cmd: list[str], cwd: Path) -> None:
     try:
         subprocess.run(cmd, cwd=cwd, check=True, capture_output=True, text=True)
     except FileNotFoundError as exc:
-        raise CodegenError(f"compiler {cmd[0]!r} not found: install it or pass compiler=") from exc
+        raise CodegenError(f"compiler {cmd[0]!r} not found: install it, set CC, or pass compiler=") from exc
+    except OSError as exc:  # e.g. a read-only or full output directory
+        raise CodegenError(f"cannot run {cmd[0]!r} in {cwd}: {exc.strerror or exc}") from exc
     except subprocess.CalledProcessError as exc:
         raise CodegenError(
             f"compilation failed in {cwd} (exit {exc.returncode}):\n  {' '.join(cmd)}\n{exc.stderr.strip()}"
@@ -47,7 +50,7 @@ def _run(cmd: list[str], cwd: Path) -> None:
 
 
 def build_c(
-    out_dir: str | PathLike[str], *, compiler: str = "gcc", extra_flags: Sequence[str] = ()
+    out_dir: str | PathLike[str], *, compiler: str | None = None, extra_flags: Sequence[str] = ()
 ) -> Path:
     """Compile the generated library in ``out_dir`` into ``out_dir/lib<name>.so``.
 
@@ -58,8 +61,9 @@ def build_c(
     ----------
     out_dir : path
         A directory written by :func:`~workbench.codegen.generate_c`.
-    compiler : str
-        The C compiler executable.
+    compiler : str, optional
+        The C compiler executable; default ``$CC`` split into words (e.g. ``"ccache gcc"``),
+        else ``gcc`` (:func:`workbench.simulation.build_cache.default_compiler`).
     extra_flags : sequence of str
         Appended to every compile and the link (e.g. sanitizer flags).
 
@@ -77,13 +81,14 @@ def build_c(
     out = Path(out_dir).resolve()
     desc = read_manifest(out)
     files, libs = desc["files"], desc["libraries"]
+    cc = list(default_compiler()) if compiler is None else [compiler]
     extra = [str(f) for f in extra_flags]
     objects = []
     for role, flags in (("source", ()), ("law_source", LAW_CFLAGS)):
         src = files[role]
         obj = Path(src).with_suffix(".o").name
-        _run([compiler, *CFLAGS, *flags, *extra, "-c", src, "-o", obj], out)
+        _run([*cc, *CFLAGS, *flags, *extra, "-c", src, "-o", obj], out)
         objects.append(obj)
     lib = out / libs["shared"]
-    _run([compiler, "-shared", *CFLAGS, *extra, "-o", lib.name, *objects, "-lm"], out)
+    _run([*cc, "-shared", *CFLAGS, *extra, "-o", lib.name, *objects, "-lm"], out)
     return lib

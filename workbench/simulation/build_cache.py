@@ -2,7 +2,8 @@
 
 The simulator (:mod:`workbench.simulation`) rolls the closed loop out with one CasADi
 Function; for speed it is turned into C by :class:`casadi.CodeGenerator`, compiled by
-``gcc -O2 -shared -fPIC`` and loaded back with :func:`casadi.external`. Compiling takes
+``$CC -O2 -shared -fPIC`` (``gcc`` when ``CC`` is unset) and loaded back with
+:func:`casadi.external`. Compiling takes
 about half a second, so the library is kept in a cache directory under a name that contains
 the SHA-256 of
 
@@ -16,7 +17,8 @@ working directory.
 
 Libraries are written to a temporary name and moved into place with :func:`os.replace`,
 so concurrent processes (``pytest -n 2``) can build the same key safely: the last one wins
-with identical content.
+with identical content. A library built elsewhere (a campaign's client ships its bytes to
+the workers) is put in place under its key by :func:`install_library`, with no compiler.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import functools
 import hashlib
 import os
 import platform
+import shlex
 import shutil
 import subprocess
 import tempfile
@@ -41,17 +44,23 @@ from ..errors import CodegenError
 
 __all__ = [
     "CACHE_ENV",
+    "COMPILER_ENV",
     "DEFAULT_FLAGS",
     "CompiledFunction",
     "cache_dir",
     "compile_count",
     "compile_function",
+    "default_compiler",
     "generate_source",
+    "install_library",
     "source_key",
 ]
 
 #: Environment variable naming the build cache directory.
 CACHE_ENV = "WORKBENCH_CACHE"
+#: Environment variable naming the C compiler (as make does), e.g. ``CC=clang`` or
+#: ``CC="ccache gcc"``; ``gcc`` when it is unset or empty.
+COMPILER_ENV = "CC"
 #: Optimisation flags handed to the compiler (before ``-shared -fPIC``). No
 #: ``-ffast-math``: the simulator relies on IEEE NaN/inf semantics to detect divergence.
 DEFAULT_FLAGS: tuple[str, ...] = ("-O2",)
@@ -86,6 +95,13 @@ def cache_dir(path: str | PathLike[str] | None = None) -> Path:
 
 
 _directory = cache_dir  # the parameter of compile_function shadows the name
+
+
+def default_compiler() -> tuple[str, ...]:
+    """The C compiler command: ``$CC`` split as a shell would (``"ccache gcc"`` is two
+    words), or ``("gcc",)`` when ``CC`` is unset or empty."""
+    words = shlex.split(os.environ.get(COMPILER_ENV, ""))
+    return tuple(words) if words else ("gcc",)
 
 
 def generate_source(function: ca.Function) -> str:
@@ -175,7 +191,7 @@ def compile_function(
     function: ca.Function,
     *,
     cache_dir: str | PathLike[str] | None = None,
-    compiler: str = "gcc",
+    compiler: str | None = None,
     flags: tuple[str, ...] = DEFAULT_FLAGS,
 ) -> CompiledFunction:
     """Generate C for ``function``, compile it unless cached, and load it back.
@@ -186,10 +202,10 @@ def compile_function(
         Any CasADi Function (SX or MX; Functions it calls are generated with it).
     cache_dir : path, optional
         Cache directory (see :func:`cache_dir`).
-    compiler : str
-        Compiler executable (default ``gcc``), run by :func:`subprocess.run` with an
-        argument list (no shell): ``[compiler, *flags, "-shared", "-fPIC", src, "-o", lib,
-        "-lm"]``.
+    compiler : str, optional
+        Compiler executable; default :func:`default_compiler` (``$CC``, else ``gcc``). Run
+        by :func:`subprocess.run` with an argument list (no shell): ``[compiler, *flags,
+        "-shared", "-fPIC", src, "-o", lib, "-lm"]``.
     flags : tuple of str
         Optimisation flags (default ``("-O2",)``).
 
@@ -200,48 +216,56 @@ def compile_function(
     Raises
     ------
     CodegenError
-        If the compiler is missing or fails (its stderr is in the message), or the library
-        cannot be loaded.
+        If the compiler is missing or fails (its stderr is in the message), the cache
+        cannot be written (read-only, full disk: the message names the directory), or the
+        library cannot be loaded.
     """
     global _compiles
     t0 = time.perf_counter()
     name = function.name()
     src = generate_source(function)
-    exe = shutil.which(compiler)
+    words = default_compiler() if compiler is None else (compiler,)
+    compiler = " ".join(words)
+    exe = shutil.which(words[0])
     if exe is None:
-        raise CodegenError(f"C compiler {compiler!r} not found on PATH; use the 'vm' backend")
-    command = (compiler, *flags, "-shared", "-fPIC")
+        where = f" (from ${COMPILER_ENV})" if os.environ.get(COMPILER_ENV, "").strip() else ""
+        raise CodegenError(f"C compiler {words[0]!r}{where} not found on PATH; install one, set {COMPILER_ENV}, "
+                           "or use the 'vm' backend")
+    command = (*words, *flags, "-shared", "-fPIC")
     key = source_key(src, command)
     root = _directory(cache_dir)
     stem = f"{name}_{key[:24]}"
     lib = root / f"{stem}.so"
     c_file = root / f"{stem}.c"
     compiled = False
-    with _lock, _file_lock(root / f"{stem}.lock"):  # threads of this process, and other processes
-        if not lib.is_file():
-            fd, tmp_c = tempfile.mkstemp(prefix=stem, suffix=".c", dir=root)
-            with os.fdopen(fd, "w") as fh:
-                fh.write(src)
-            tmp_so = tmp_c[:-2] + ".so"
-            try:
-                subprocess.run(
-                    [exe, *flags, "-shared", "-fPIC", tmp_c, "-o", tmp_so, "-lm"],
-                    check=True, capture_output=True, text=True,
-                )
-                os.replace(tmp_c, c_file)
-                os.replace(tmp_so, lib)
-            except subprocess.CalledProcessError as exc:
-                raise CodegenError(
-                    f"compiling {name} failed ({compiler} exit {exc.returncode}): "
-                    f"{(exc.stderr or '').strip()[:2000]}"
-                ) from exc
-            finally:
-                Path(tmp_c).unlink(missing_ok=True)
-                Path(tmp_so).unlink(missing_ok=True)
-            _compiles += 1
-            compiled = True
-        elif not c_file.is_file():  # library present, source removed: restore it
-            c_file.write_text(src)
+    try:
+        with _lock, _file_lock(root / f"{stem}.lock"):  # threads of this process, and other processes
+            if not lib.is_file():
+                fd, tmp_c = tempfile.mkstemp(prefix=stem, suffix=".c", dir=root)
+                with os.fdopen(fd, "w") as fh:
+                    fh.write(src)
+                tmp_so = tmp_c[:-2] + ".so"
+                try:
+                    subprocess.run(
+                        [exe, *words[1:], *flags, "-shared", "-fPIC", tmp_c, "-o", tmp_so, "-lm"],
+                        check=True, capture_output=True, text=True,
+                    )
+                    os.replace(tmp_c, c_file)
+                    os.replace(tmp_so, lib)
+                except subprocess.CalledProcessError as exc:
+                    raise CodegenError(
+                        f"compiling {name} failed ({compiler} exit {exc.returncode}): "
+                        f"{(exc.stderr or '').strip()[:2000]}"
+                    ) from exc
+                finally:
+                    Path(tmp_c).unlink(missing_ok=True)
+                    Path(tmp_so).unlink(missing_ok=True)
+                _compiles += 1
+                compiled = True
+            elif not c_file.is_file():  # library present, source removed: restore it
+                c_file.write_text(src)
+    except OSError as exc:  # read-only or full cache, a compiler that cannot be started
+        raise CodegenError(f"cannot build {name} in the build cache {root}: {exc.strerror or exc}") from exc
     try:
         ext = ca.external(name, str(lib))
     except RuntimeError as exc:
@@ -250,3 +274,56 @@ def compile_function(
         function=ext, key=key, library=lib, source=c_file, source_size=len(src.encode()),
         compiled=compiled, build_time=time.perf_counter() - t0,
     )
+
+
+def install_library(name: str, key: str, data: bytes, *, cache_dir: str | PathLike[str] | None = None,
+                    source_size: int = 0) -> CompiledFunction:
+    """Load a library built elsewhere (e.g. shipped by a campaign's client) from its bytes.
+
+    The bytes are written, unless a file of the same content is already there, to the name
+    :func:`compile_function` gives that key (``<name>_<key[:24]>.so`` in the cache
+    directory), through a temporary file and :func:`os.replace`; no compiler is run.
+
+    Parameters
+    ----------
+    name : str
+        The Function's name (the library's exported symbol).
+    key : str
+        The :func:`source_key` of the library, as :class:`CompiledFunction` gave it.
+    data : bytes
+        The shared library.
+    cache_dir : path, optional
+        Cache directory (see :func:`cache_dir`).
+    source_size : int
+        Size of the C source the library was built from (reported only).
+
+    Raises
+    ------
+    CodegenError
+        The library cannot be written (read-only cache, full disk) or loaded (built for
+        another machine).
+    """
+    t0 = time.perf_counter()
+    root = _directory(cache_dir)
+    lib = root / f"{name}_{key[:24]}.so"
+    digest = hashlib.sha256(data).digest()
+    try:
+        with _lock:
+            if not (lib.is_file() and hashlib.sha256(lib.read_bytes()).digest() == digest):
+                fd, tmp = tempfile.mkstemp(prefix=lib.stem, suffix=".so", dir=root)
+                try:
+                    with os.fdopen(fd, "wb") as fh:
+                        fh.write(data)
+                    os.chmod(tmp, 0o755)
+                    os.replace(tmp, lib)
+                finally:
+                    Path(tmp).unlink(missing_ok=True)
+    except OSError as exc:
+        raise CodegenError(f"cannot write the library of {name} to the build cache {root}: "
+                           f"{exc.strerror or exc}") from exc
+    try:
+        ext = ca.external(name, str(lib))
+    except RuntimeError as exc:
+        raise CodegenError(f"cannot load the library {lib} (built for another machine?): {exc}") from exc
+    return CompiledFunction(function=ext, key=key, library=lib, source=lib.with_suffix(".c"),
+                            source_size=int(source_size), compiled=False, build_time=time.perf_counter() - t0)
