@@ -190,3 +190,31 @@ def test_generated_c_names_no_absolute_path(tmp_path):
     assert desc["airframe"]["source"] == "jiang2019.yaml"
     assert desc["airframe"]["sha256"] == hashlib.sha256((ROOT / "models" / "jiang2019.yaml").read_bytes()).hexdigest()
     assert f"`pp.yaml` (sha256 `{desc['design_sha256'][:16]}" in res.files["readme"].read_text()
+
+
+def test_report_files_name_no_absolute_path(tmp_path, tmp_path_factory, monkeypatch):
+    """`workbench compare` run from outside the checkout: index.html, metrics.csv, the
+    sidecars and the .mat settings name no directory of the machine (the study, airframe and
+    design files by file name and sha256, the build library by file name)."""
+    import yaml
+
+    from tests.conftest import ROOT
+    from workbench.cli import main
+
+    study = {"name": "paths", "airframe": str(ROOT / "models" / "jiang2019.yaml"),
+             "designs": [str(ROOT / "designs" / "jiang2019" / "pp.yaml")],
+             "scenario": {"duration": 0.05, "sample_time": 0.001}}
+    (tmp_path / "study.yaml").write_text(yaml.safe_dump(study))
+    monkeypatch.chdir(tmp_path)  # nothing of the checkout is under the working directory
+    monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path_factory.getbasetemp() / "exports_cache"))
+    assert main(["compare", str(tmp_path / "study.yaml"), "-o", str(tmp_path / "out"), "--quiet"]) == 0
+    out = tmp_path / "out"
+    files = [out / "index.html", out / "metrics.csv", *sorted((out / "series").glob("*.json"))]
+    assert len(files) == 3
+    for p in files:
+        text = p.read_text()
+        assert str(ROOT) not in text and str(tmp_path) not in text, p.name
+    html = (out / "index.html").read_text()
+    assert "study.yaml (sha256 " in html and "jiang2019.yaml (sha256 " in html
+    m = scipy.io.loadmat(out / "series" / "pp.mat")
+    assert "/" not in str(m["settings"][0, 0]["build"][0, 0]["library"][0])

@@ -256,12 +256,16 @@ def test_rms_table_shows_the_metrics(demo, demo_report):
 @pytest.mark.slow
 def test_metrics_table_and_csv_show_the_metrics(demo, demo_report):
     """The metrics table and metrics.csv: every column is a Metrics field of that name (or
-    Table 2), every cell its value: printed with 4 digits in the HTML, exactly (repr) in
-    the CSV."""
+    Table 2) with its unit as Metrics.flat names it ("rms_position_error [m]"), every cell
+    its value: printed with 4 digits in the HTML, exactly (repr) in the CSV."""
     out, tables = demo_report
     rows = tables["metrics-table"]
-    header = rows[0]
-    assert header[0] == "design"
+    header_cells = rows[0]
+    assert header_cells[0] == "design"
+    header = [c.split(" [", 1)[0] for c in header_cells]
+    flat_names = set(demo.entries[0].metrics.flat())
+    for cell in header_cells[1:]:
+        assert cell in flat_names, cell  # the field and its unit
     assert {"rms_position_error", "rms_position_error_window", "max_position_error", "rms_yaw_error",
             "rms_control_total", "chattering_total", "samples"} <= set(header)
     body = {r[0]: r for r in rows[1:]}

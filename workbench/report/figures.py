@@ -9,12 +9,33 @@ from __future__ import annotations
 
 import io
 
+import matplotlib
 import numpy as np
+from matplotlib import cycler
 from matplotlib.figure import Figure
 
 from .. import signals as sig
 
 __all__ = ["FIGURES", "figure_png"]
+
+#: One colour and line style per design, in the study's order: ten colours (tab10) and four
+#: dash patterns, so 8 designs (the demo study) or more stay told apart when lines overlap.
+DESIGN_STYLES = cycler(color=[matplotlib.colormaps["tab10"](i) for i in range(10)] * 2) + cycler(
+    linestyle=["-", "--", "-.", ":", "-"] * 4)
+
+
+def _styled(axes) -> None:
+    for ax in axes:
+        ax.set_prop_cycle(DESIGN_STYLES)
+
+
+def _legend_outside(fig: Figure, ax) -> None:
+    """One legend for the figure, right of the axes (constrained layout makes room): it
+    never hides a line, whatever the number of designs."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="outside right upper", fontsize=8, frameon=False)
+
 
 def _runs_with_results(runs):
     return [r for r in runs if getattr(r, "result", None) is not None]
@@ -33,8 +54,9 @@ def _cut(res, arr, t):
 
 def _timeplot(runs, title, labels, getter, reference=None, ylabel_units=""):
     runs = _runs_with_results(runs)
-    fig = Figure(figsize=(9, 2.2 * len(labels)))
+    fig = Figure(figsize=(10, 1.2 + 1.9 * len(labels)), layout="constrained")
     axes = fig.subplots(len(labels), 1, sharex=True, squeeze=False)
+    _styled(axes[:, 0])
     for i, lab in enumerate(labels):
         ax = axes[i, 0]
         if reference is not None and runs:
@@ -45,20 +67,19 @@ def _timeplot(runs, title, labels, getter, reference=None, ylabel_units=""):
         for run in runs:
             t, data = getter(run.result)
             t, data = _cut(run.result, data, t)
-            ax.plot(t, data[:, i], lw=0.9, label=run.name + (" (diverged)" if run.result.diverged else ""))
+            ax.plot(t, data[:, i], lw=1.0, label=run.name + (" (diverged)" if run.result.diverged else ""))
         ax.set_ylabel(f"{lab}{ylabel_units}")
         ax.grid(alpha=0.3)
     axes[0, 0].set_title(title)
     axes[-1, 0].set_xlabel("t (s)")
-    axes[0, 0].legend(fontsize=7, ncol=3, loc="best")
-    fig.tight_layout()
+    _legend_outside(fig, axes[0, 0])
     return fig
 
 
 def fig_wind(runs):
     """Fig. 2: the wind d_wind = d_c + d_r in body x and y (of the first run)."""
     runs = _runs_with_results(runs)
-    fig = Figure(figsize=(9, 3))
+    fig = Figure(figsize=(10, 3), layout="constrained")
     ax = fig.subplots()
     if runs:
         res = runs[0].result
@@ -70,29 +91,28 @@ def fig_wind(runs):
     ax.set_ylabel("wind (m/s)")
     ax.set_title("Wind disturbance (cf. Fig. 2)")
     ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
+    _legend_outside(fig, ax)
     return fig
 
 
 def fig_trajectory_3d(runs):
     """Fig. 3: 3-D trajectories with the reference (z down, drawn as height -z)."""
     runs = _runs_with_results(runs)
-    fig = Figure(figsize=(8, 6))
+    fig = Figure(figsize=(10, 6.5), layout="constrained")
     ax = fig.add_subplot(projection="3d")
+    _styled([ax])
     if runs:
         ref = np.asarray(runs[0].result.ref)
         P_d = ref[:, sig.REF_P]
         ax.plot(P_d[:, 0], P_d[:, 1], -P_d[:, 2], "k--", lw=1.2, label="reference")
     for run in runs:
         t, P = _cut(run.result, np.asarray(run.result.position), np.asarray(run.result.t))
-        ax.plot(P[:, 0], P[:, 1], -P[:, 2], lw=0.9, label=run.name)
+        ax.plot(P[:, 0], P[:, 1], -P[:, 2], lw=1.0, label=run.name)
     ax.set_xlabel("x north (m)")
     ax.set_ylabel("y east (m)")
     ax.set_zlabel("height -z (m)")
     ax.set_title("Trajectory tracking (cf. Fig. 3)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
+    _legend_outside(fig, ax)
     return fig
 
 
@@ -120,18 +140,18 @@ def fig_position(runs):
 def fig_position_error(runs):
     """||P - P_d|| per design (the integrand of Table 2's RMS index), log scale."""
     runs = _runs_with_results(runs)
-    fig = Figure(figsize=(9, 3.2))
+    fig = Figure(figsize=(10, 3.6), layout="constrained")
     ax = fig.subplots()
+    _styled([ax])
     for run in runs:
         res = run.result
         t, err = _cut(res, np.asarray(res.position_error_norm).reshape(-1, 1), np.asarray(res.t))
-        ax.semilogy(t, np.maximum(err[:, 0], 1e-6), lw=0.9, label=run.name)
+        ax.semilogy(t, np.maximum(err[:, 0], 1e-6), lw=1.0, label=run.name)
     ax.set_xlabel("t (s)")
     ax.set_ylabel("||P - P_d|| (m)")
     ax.set_title("Position tracking error (the integrand of Table 2)")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, ncol=3)
-    fig.tight_layout()
+    _legend_outside(fig, ax)
     return fig
 
 

@@ -6,6 +6,7 @@ import base64
 import csv
 import datetime as _dt
 import math
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from ..study.loading import Study
 from ..study.run import StudyResult
 from .environment import ENVIRONMENT, package_version
 from .figures import FIGURES, figure_png
+from .paths import shown_path
 from .robustness import robustness_context
 
 __all__ = ["Report", "write_study_report"]
@@ -53,9 +55,22 @@ def _flatten(prefix: str, value, rows: list) -> None:
 
 
 def _scenario_rows(study: Study) -> list[tuple[str, str]]:
-    rows: list = [("study file", study.source), ("airframe", f"{study.airframe.name} ({study.airframe.source})")]
+    rows: list = [("study file", shown_path(study.source)),
+                  ("airframe", f"{study.airframe.name} ({shown_path(study.airframe.source)})")]
     _flatten("", study.scenario.settings(), rows)
     return rows
+
+
+def _metric_units(metrics) -> dict[str, str]:
+    """The unit of each scalar index, as :meth:`Metrics.flat` names it (``"rms_position_error [m]"``)."""
+    units: dict[str, str] = {}
+    for m in metrics:
+        if m is not None:
+            for name in m.flat():
+                key, sep, unit = name.partition(" [")
+                if sep and unit.endswith("]"):
+                    units.setdefault(key, unit[:-1])
+    return units
 
 
 def write_study_report(study_result: StudyResult, out_dir: str | Path, *, series_every: int = 10,
@@ -99,6 +114,7 @@ def write_study_report(study_result: StudyResult, out_dir: str | Path, *, series
         for k, v in m.items():
             if k not in keys and k not in ("diverged", "divergence_time") and (isinstance(v, (int, float)) or v is None):
                 keys.append(k)
+    units = _metric_units(run.metrics for run in runs)
     metrics_csv = out / "metrics.csv"
     with metrics_csv.open("w", newline="") as fh:
         w = csv.writer(fh)
@@ -139,7 +155,9 @@ def write_study_report(study_result: StudyResult, out_dir: str | Path, *, series
     figures = []
     for key, caption, fn in FIGURES:
         png = figure_png(fn(runs))
-        figures.append(dict(key=key, caption=caption, data=base64.b64encode(png).decode("ascii")))
+        width, height = struct.unpack(">II", png[16:24])  # the PNG's IHDR: the browser reserves the space
+        figures.append(dict(key=key, caption=caption, width=width, height=height,
+                            data=base64.b64encode(png).decode("ascii")))
 
     html = ENVIRONMENT.get_template("study.html.j2").render(
         title=f"Study {study.name}",
@@ -152,7 +170,7 @@ def write_study_report(study_result: StudyResult, out_dir: str | Path, *, series
             "(docs/paper-notes.md#open-literal-model), not tuned to reproduce it; the paper gives neither its final time, its sample "
             "time nor its wind realisation."
         ),
-        metric_header=["design", *keys],
+        metric_header=[("design", None), *((k, units.get(k)) for k in keys)],
         metric_rows=[[name, *[_fmt(m.get(k)) for k in keys]] for name, m in metric_dicts],
         verifications=verifications,
         figures=figures,

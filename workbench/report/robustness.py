@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 from ..campaign.summary import CampaignResult
 from .environment import ENVIRONMENT, package_version
 from .figures import figure_png
+from .paths import shown_path
 
 __all__ = ["write_robustness_report", "rms_boxplot"]
 
@@ -57,7 +58,7 @@ def robustness_context(campaign: CampaignResult) -> dict:
     draws = f"Delta of Eq. (37): {mc.uncertainty}; a wind realisation; airframe factors uniform on (1 - f, 1 + f) with f = {pert or 'none'}"
     png = figure_png(rms_boxplot(campaign))
     return dict(samples=campaign.samples, seed=campaign.seed, draws=draws, ranking=rows,
-                box=base64.b64encode(png).decode("ascii"), directory=str(campaign.directory))
+                box=base64.b64encode(png).decode("ascii"), directory=shown_path(campaign.directory))
 
 
 def write_robustness_report(campaign: CampaignResult, out_dir: str | Path | None = None) -> Path:
@@ -68,7 +69,7 @@ def write_robustness_report(campaign: CampaignResult, out_dir: str | Path | None
     html = ENVIRONMENT.get_template("robustness.html.j2").render(
         title=f"Robustness campaign: {campaign.study.name}", version=package_version(),
         generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-        study=campaign.study.source, **ctx,
+        study=shown_path(campaign.study.source), **ctx,
     )
     index = out / "index.html"
     index.write_text(html, encoding="utf-8")
