@@ -26,7 +26,7 @@ scenario:
   divergence_bound: 100.0 # m; a position error above it ends the run (reported, not hidden)
   reference:
     type: figure_eight    # Eq. (39) literally: the velocity jumps by 5.46 m/s at t = 7 s
-    smooth: null          # e.g. 1.0 for a C^4 blend over [7, 8] s (a workbench option)
+    smooth: null          # e.g. 3.0: a C^4 blend over [7, 10] s (a workbench option; 48 deg, 1.5 g at most; 1.0 is refused: 3.95 g at a 75 deg tilt)
   disturbances:
     uncertainty: paper    # Delta as printed after Eq. (37) ("0165" read as 0.165)
     seed: 0               # used only by uncertainty: random

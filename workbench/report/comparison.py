@@ -6,11 +6,11 @@ from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 
-from ..campaign.run import check_campaign_of
+from ..campaign.run import MANIFEST, check_campaign_of
 from ..campaign.summary import CampaignResult
 from ..errors import ConfigError
 from ..study.loading import Study, load_study
-from ..study.run import Progress, StudyResult, run_study
+from ..study.run import Progress, StudyEntry, StudyResult, run_study
 from .html import Report, write_study_report
 
 __all__ = ["Comparison", "compare"]
@@ -22,6 +22,23 @@ class Comparison:
 
     result: StudyResult
     report: Report | None = None
+
+    @property
+    def failed(self) -> tuple[StudyEntry, ...]:
+        """The entries of designs that failed to synthesise or to simulate (no result)."""
+        return tuple(e for e in self.result.entries if e.error is not None)
+
+    def failure_summary(self) -> str | None:
+        """One line naming every failed design, its stage and error; None if none failed.
+
+        A failed design is no result: ``workbench compare`` prints this line on stderr and
+        exits 1 (the report, when written, shows the same failures in its table).
+        """
+        failed = self.failed
+        if not failed:
+            return None
+        each = "; ".join(f"{e.name} ({e.error_stage}): {' '.join(e.error.split())[:200]}" for e in failed)
+        return f"{len(failed)} of {len(self.result.entries)} designs failed: {each}"
 
     def to_text(self) -> str:
         text = self.result.to_text()
@@ -68,16 +85,27 @@ def compare(
     Raises
     ------
     ConfigError
-        A bad study, campaign or output directory; checked before anything runs or is
-        written.
+        A bad study, campaign or output directory (a file, or a campaign's directory:
+        ``campaign.json`` there); checked before anything runs or is written.
+
+    Notes
+    -----
+    A design that fails to synthesise or simulate is an entry with its error, not an
+    exception: see :meth:`Comparison.failure_summary`.
     """
     study = study if isinstance(study, Study) else load_study(study)
     if isinstance(series_every, bool) or not isinstance(series_every, int) or series_every < 1:
         raise ConfigError(f"series_every: expected an integer >= 1, found {series_every!r}")
     if campaign is not None:
         check_campaign_of(campaign, study.source)
-    if output_dir is not None and Path(output_dir).exists() and not Path(output_dir).is_dir():
-        raise ConfigError("expected a report directory, found a file", file=str(output_dir))
+    if output_dir is not None:
+        out = Path(output_dir)
+        if out.exists() and not out.is_dir():
+            raise ConfigError("expected a report directory, found a file", file=str(output_dir))
+        if (out / MANIFEST).exists():
+            raise ConfigError(f"expected a report directory, found a Monte Carlo campaign's directory ({MANIFEST} "
+                              "there): a report written into it would mix with the campaign's files; choose another "
+                              "directory (pass the campaign with --campaign)", file=str(output_dir))
     result = run_study(study, progress=progress)
     report = None
     if output_dir is not None:

@@ -47,7 +47,8 @@ def _expression_of(reference, index: int) -> str:
     """The reference's own text of the component behind entry ``index`` of ``ref``."""
     summary = reference.summary() if callable(getattr(reference, "summary", None)) else {}
     comp = "xyz"[index % 3] if index < 15 else "psi"
-    text = summary.get(comp)
+    given = summary.get("parameters", {}).get(comp)  # the user's own text (from_expressions)
+    text = given if isinstance(given, str) else summary.get(comp)
     return f"{comp} = {text!r}" if text is not None else comp
 
 
