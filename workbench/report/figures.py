@@ -21,7 +21,7 @@ __all__ = ["FIGURES", "figure_png"]
 #: One colour and line style per design, in the study's order: ten colours (tab10) and four
 #: dash patterns, so 8 designs (the demo study) or more stay told apart when lines overlap.
 DESIGN_STYLES = cycler(color=[matplotlib.colormaps["tab10"](i) for i in range(10)] * 2) + cycler(
-    linestyle=["-", "--", "-.", ":", "-"] * 4)
+    linestyle=["-", "--", "-.", ":"] * 5)
 
 
 def _styled(axes) -> None:
