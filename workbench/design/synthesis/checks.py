@@ -125,7 +125,8 @@ def check_positive_definite(name: str, M: np.ndarray) -> np.ndarray:
     """Symmetric ``M`` that is positive definite, else :class:`DesignError`."""
     M = check_symmetric(name, M)
     ev = np.linalg.eigvalsh(M) if M.size else np.zeros(0)
-    if ev.size and ev[0] <= 1e-12 * max(1.0, float(np.max(np.abs(ev)))):
+    # eigvalsh is accurate to ~ n eps ||M||: a smaller eigenvalue is indistinguishable from 0
+    if ev.size and ev[0] <= 10 * M.shape[0] * np.finfo(float).eps * max(float(np.max(np.abs(ev))), np.finfo(float).tiny):
         raise DesignError(
             f"{name} must be positive definite, found minimum eigenvalue {ev[0]:.3g}"
         )
@@ -418,7 +419,7 @@ def solve_sdp(
     except cp.error.SolverError as exc:
         raise synthesis_failure(
             method, "solver run", str(exc),
-            hint or "the solver failed; try another solver (solver='SCS') or rescale the problem",
+            hint or "the SDP solver failed; rescale the weights Q, R in the design file",
             solver=solver, status="solver_error",
         ) from exc
     elapsed = time.perf_counter() - t0

@@ -56,7 +56,13 @@ from .checks import (
     synthesis_failure,
     unstabilisable_modes,
 )
-from .hinf_riccati import hinf_central_riccati_residual, hinf_gamma_opt, hinf_riccati_central
+from .hinf_riccati import (
+    check_gamma_min,
+    hinf_central_riccati_residual,
+    hinf_gamma_opt,
+    hinf_riccati_central,
+    riccati_fallback,
+)
 from .result import GainResult
 from .scaling import balancing, congruence, weight_scale
 
@@ -136,7 +142,7 @@ def _status_failure(stage: str, status: str, solver: str, gamma: float | None):
     else:
         hint = (
             "the solver did not converge: raise its iteration limit "
-            "(solver_options={'max_iter': ...}), or try solver='SCS'"
+            "(solver_options={'max_iter': ...}), or increase gamma (gamma: min finds the minimum)"
         )
     return synthesis_failure(_METHOD, f"{stage}: solver status", status, hint, solver=solver, status=status)
 
@@ -181,7 +187,7 @@ def _central_block(A, B, Bw, Cz, Dz, gamma, solver, solver_options, scale):
         rec = solve_sdp(
             prob, solver, solver_options, _METHOD,
             hint=f"the solver failed at gamma = {gamma:.6g}; this happens at or just below the "
-            "minimum gamma: increase gamma (gamma=None finds the minimum), or try solver='SCS'",
+            "minimum gamma: increase gamma (gamma: min finds the minimum)",
         )
         rec["stage"] = "central"
         rec["scaling"] = np.diag(T).copy()
@@ -301,10 +307,12 @@ def hinf_state_feedback(
         res = _lmi_attempt(*args, coordinates="given")
         if gamma is None:  # the LMI's minimum must be the Riccati one (an SDP may stop short)
             gamma_opt = hinf_gamma_opt(A, B, Bw, Cz, Dz)
-            _check_gamma_min(res, gamma_opt, norm_rtol, solver)
+            check_gamma_min(res, gamma_opt, norm_rtol, solver)
     except SynthesisError as exc:
-        if exc.status == "user_limit":
-            raise  # the caller's own iteration limit: not a numerical failure to rescue
+        if exc.status == "user_limit" or exc.check.startswith("achieved"):
+            # the caller's own iteration limit, or a solved LMI whose gain the independent
+            # norm contradicts: reported, not replaced by another answer
+            raise
         first = exc
     else:
         res.info["time_s"] = time.perf_counter() - t0
@@ -332,7 +340,7 @@ def hinf_state_feedback(
         try:
             res = _lmi_attempt(*args, coordinates=coordinates, gamma_hint=backoff * gamma_opt)
             if gamma is None:
-                _check_gamma_min(res, gamma_opt, norm_rtol, solver)
+                check_gamma_min(res, gamma_opt, norm_rtol, solver)
         except SynthesisError as exc:
             failures.append(f"{coordinates} coordinates: {exc.check} ({exc.status})")
             continue
@@ -341,49 +349,7 @@ def hinf_state_feedback(
         res = dataclasses.replace(res, note=note)
         res.info.update(gamma_opt_riccati=gamma_opt, time_s=time.perf_counter() - t0)
         return res
-    return _riccati_fallback(A, B, Bw, Cz, Dz, gamma, gamma_opt, backoff, norm_rtol, failures, first, t0)
-
-
-def _check_gamma_min(res, gamma_opt, norm_rtol, solver):
-    """The LMI's minimum gamma must agree with the Riccati bisection's (``norm_rtol``)."""
-    res.info["gamma_opt_riccati"] = gamma_opt
-    gmin = res.info["gamma_min"]
-    if not abs(gmin - gamma_opt) <= norm_rtol * gamma_opt:
-        raise synthesis_failure(
-            _METHOD, "LMI gamma_min = Riccati minimum gamma", gmin,
-            f"the LMI's minimum {gmin:.6g} is not the minimum achievable gamma {gamma_opt:.6g}",
-            solver=solver, status=res.solver_status,
-        )
-
-
-def _riccati_fallback(A, B, Bw, Cz, Dz, gamma, gamma_opt, backoff, norm_rtol, failures, first, t0):
-    """The central gain from the H-inf Riccati equation when every LMI attempt failed,
-    checked by the independent norm; else a refusal naming every failed attempt."""
-    nz, nw = Cz.shape[0], Bw.shape[1]
-    g = gamma if gamma is not None else backoff * gamma_opt
-    sol = hinf_riccati_central(A, B, Bw, Cz, Dz, g) if np.isfinite(g) else None
-    achieved = float("inf")
-    if sol is not None:
-        K, P = sol
-        achieved = hinf_norm(A + B @ K, Bw, Cz + Dz @ K, np.zeros((nz, nw)))
-        ok = achieved <= (1.0 + norm_rtol) * g if gamma is not None else abs(achieved - gamma_opt) <= norm_rtol * gamma_opt
-        if ok:
-            note = ("the LMI failed in every coordinates tried (" + "; ".join(failures) + "); the gain is "
-                    "the central Riccati solution at gamma, its norm checked independently")
-            info = {"P": P, "central_riccati_residual_rel": hinf_central_riccati_residual(A, B, Bw, Cz, Dz, P, g),
-                    "lmi_failures": failures, "gamma_opt_riccati": gamma_opt, "time_s": time.perf_counter() - t0}
-            if gamma is None:
-                info.update(gamma_min=gamma_opt, backoff=backoff)
-            return GainResult(K=K, method="hinf_riccati", closed_loop_eigenvalues=closed_loop_eigenvalues(A, B, K),
-                              gamma=g, achieved_hinf_norm=achieved, solver="scipy.linalg.solve_continuous_are",
-                              solver_status="ok", info=info, note=note)
-    raise synthesis_failure(
-        _METHOD, first.check, first.value,
-        "the LMI failed in every coordinates tried (" + "; ".join(failures) + ") and the Riccati "
-        f"central gain at gamma = {g:.6g} does not reach it (achieved {achieved:.6g}); the problem is "
-        "ill-conditioned: reduce the spread of the weights Q, R in the design file, or raise gamma",
-        solver=first.solver, status=first.status,
-    )
+    return riccati_fallback(A, B, Bw, Cz, Dz, gamma, gamma_opt, backoff, norm_rtol, failures, first, t0)
 
 
 def _coordinates(kind, A, B, Bw, Cz, Dz, gamma):

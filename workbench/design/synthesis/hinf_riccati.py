@@ -16,18 +16,22 @@ is 85.5981080446 (40-digit reference in ``tests/test_synthesis_stress.py``).
 
 from __future__ import annotations
 
+import time
 import warnings
 
 import numpy as np
 import scipy.linalg as sla
 
-from .checks import hinf_norm
+from .checks import closed_loop_eigenvalues, hinf_norm, synthesis_failure
+from .result import GainResult
 from .scaling import balancing
 
-#: Largest relative residual of the H-inf Riccati equation accepted as "a solution exists".
-RESIDUAL_RTOL = 1e-8
+__all__ = [
+    "hinf_riccati_central", "hinf_gamma_opt", "hinf_central_riccati_residual", "check_gamma_min",
+    "riccati_fallback",
+]
 
-__all__ = ["hinf_riccati_central", "hinf_gamma_opt", "hinf_central_riccati_residual"]
+_METHOD = "hinf_lmi"
 
 
 def hinf_central_riccati_residual(A, B, Bw, Cz, Dz, P, gamma) -> float:
@@ -45,16 +49,17 @@ def hinf_central_riccati_residual(A, B, Bw, Cz, Dz, P, gamma) -> float:
     return float(np.linalg.norm(res)) / max(scale, np.finfo(float).tiny)
 
 
-def hinf_riccati_central(A, B, Bw, Cz, Dz, gamma: float):
+def hinf_riccati_central(A, B, Bw, Cz, Dz, gamma: float, *, certify: bool = True):
     """Central gain at ``gamma`` from the H-infinity Riccati equation.
 
     Returns
     -------
     tuple (K, P) or None
         None if there is no stabilising ``P >= 0`` at this gamma (then no gain achieves
-        ``||T_zw||_inf < gamma``), else the gain (``u = K x``) and ``P``.
+        ``||T_zw||_inf < gamma``) or the central gain's independent norm is not below gamma;
+        else the gain (``u = K x``) and ``P``.
     """
-    n, m = B.shape
+    n = B.shape[0]
     nw = Bw.shape[1]
     # balanced coordinates x = T x~ (T diagonal, powers of two): gamma and K T are invariant,
     # the CARE's accuracy is not (a badly scaled copy passes the test below gamma_opt)
@@ -78,10 +83,13 @@ def hinf_riccati_central(A, B, Bw, Cz, Dz, gamma: float):
     ev = np.linalg.eigvalsh(P)
     if ev[0] < -1e-9 * max(1.0, abs(float(ev[-1]))):
         return None
-    if hinf_central_riccati_residual(A, B, Bw, Cz, Dz, P, gamma) > RESIDUAL_RTOL:
-        return None
     K = -np.linalg.solve(R, B.T @ P + S.T)
     if not np.max(np.linalg.eigvals(A + B @ K).real) < 0:
+        return None
+    # the certificate (``certify``): the gain's independent norm (slycot) is below gamma
+    # (1e-6 slack for round-off). Near the optimum the CARE is nearly singular; a badly scaled
+    # copy of a problem passed the other tests at 2/3 of gamma_opt
+    if certify and not hinf_norm(A + B @ K, Bw, Cz + Dz @ K, np.zeros((Cz.shape[0], nw))) <= (1 + 1e-6) * gamma:
         return None
     # back to the given coordinates: K = K~ T^-1, P = T^-T P~ T^-1
     return K / t[None, :], P / t[:, None] / t[None, :]
@@ -92,7 +100,9 @@ def hinf_gamma_opt(A, B, Bw, Cz, Dz, *, rtol: float = 1e-9) -> float:
 
     The upper end is the independent norm (:func:`~workbench.design.synthesis.checks.hinf_norm`)
     of the closed loop with the ``gamma = inf`` (LQR) gain; each step tests the existence of a
-    stabilising ``P >= 0`` (:func:`hinf_riccati_central`). The result is an upper bound of the
+    stabilising ``P >= 0`` (:func:`hinf_riccati_central`), first without the norm
+    certificate; if the central gain at the result does not achieve it, the bisection is
+    redone above it with the certificate at every step. The result is an upper bound of the
     infimum within ``rtol`` (relative). ``inf`` if ``(A, B)`` is not stabilisable; ``nan`` if
     the Riccati test fails even at 2^20 times an achieved norm (too ill-conditioned to decide).
     """
@@ -114,11 +124,59 @@ def hinf_gamma_opt(A, B, Bw, Cz, Dz, *, rtol: float = 1e-9) -> float:
         hi *= 2.0
     else:
         return float("nan")  # the Riccati test fails even far above an achieved norm
-    lo = 0.0
+    g = _bisect(A, B, Bw, Cz, Dz, 0.0, hi, rtol, certify=False)  # cheap: CARE, P >= 0, Hurwitz
+    if hinf_riccati_central(A, B, Bw, Cz, Dz, g) is not None:
+        return g
+    return _bisect(A, B, Bw, Cz, Dz, g, hi, rtol, certify=True)  # each step checked by the norm
+
+
+def _bisect(A, B, Bw, Cz, Dz, lo, hi, rtol, *, certify):
     while hi - lo > rtol * hi:
         mid = 0.5 * (lo + hi)
-        if hinf_riccati_central(A, B, Bw, Cz, Dz, mid) is None:
+        if hinf_riccati_central(A, B, Bw, Cz, Dz, mid, certify=certify) is None:
             lo = mid
         else:
             hi = mid
     return float(hi)
+
+
+def check_gamma_min(res, gamma_opt, norm_rtol, solver):
+    """The LMI's minimum gamma must agree with the Riccati bisection's (``norm_rtol``)."""
+    res.info["gamma_opt_riccati"] = gamma_opt
+    gmin = res.info["gamma_min"]
+    if not abs(gmin - gamma_opt) <= norm_rtol * gamma_opt:
+        raise synthesis_failure(
+            _METHOD, "LMI gamma_min = Riccati minimum gamma", gmin,
+            f"the LMI's minimum {gmin:.6g} is not the minimum achievable gamma {gamma_opt:.6g}",
+            solver=solver, status=res.solver_status,
+        )
+
+
+def riccati_fallback(A, B, Bw, Cz, Dz, gamma, gamma_opt, backoff, norm_rtol, failures, first, t0):
+    """The central gain from the H-inf Riccati equation when every LMI attempt failed,
+    checked by the independent norm; else a refusal naming every failed attempt."""
+    nz, nw = Cz.shape[0], Bw.shape[1]
+    g = gamma if gamma is not None else backoff * gamma_opt
+    sol = hinf_riccati_central(A, B, Bw, Cz, Dz, g) if np.isfinite(g) else None
+    achieved = float("inf")
+    if sol is not None:
+        K, P = sol
+        achieved = hinf_norm(A + B @ K, Bw, Cz + Dz @ K, np.zeros((nz, nw)))
+        ok = achieved <= (1.0 + norm_rtol) * g if gamma is not None else abs(achieved - gamma_opt) <= norm_rtol * gamma_opt
+        if ok:
+            note = ("the LMI failed in every coordinates tried (" + "; ".join(failures) + "); the gain is "
+                    "the central Riccati solution at gamma, its norm checked independently")
+            info = {"P": P, "central_riccati_residual_rel": hinf_central_riccati_residual(A, B, Bw, Cz, Dz, P, g),
+                    "lmi_failures": failures, "gamma_opt_riccati": gamma_opt, "time_s": time.perf_counter() - t0}
+            if gamma is None:
+                info.update(gamma_min=gamma_opt, backoff=backoff)
+            return GainResult(K=K, method="hinf_riccati", closed_loop_eigenvalues=closed_loop_eigenvalues(A, B, K),
+                              gamma=g, achieved_hinf_norm=achieved, solver="scipy.linalg.solve_continuous_are",
+                              solver_status="ok", info=info, note=note)
+    raise synthesis_failure(
+        _METHOD, first.check, first.value,
+        "the LMI failed in every coordinates tried (" + "; ".join(failures) + ") and the Riccati "
+        f"central gain at gamma = {g:.6g} does not reach it (achieved {achieved:.6g}); the problem is "
+        "ill-conditioned: reduce the spread of the weights Q, R in the design file, or raise gamma",
+        solver=first.solver, status=first.status,
+    )

@@ -14,6 +14,7 @@ controller K x can be implemented based on many control theories").
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from typing import Any
@@ -21,7 +22,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg as sla
 
-from ...errors import DesignError
+from ...errors import DesignError, SynthesisError
 from .checks import (
     as_matrix,
     check_positive_definite,
@@ -35,6 +36,7 @@ from .checks import (
     unstabilisable_modes,
 )
 from .result import GainResult
+from .scaling import balancing, congruence
 
 __all__ = ["lqr_riccati", "lqr_lmi", "lqr_lmi_matrix", "riccati_residual"]
 
@@ -58,6 +60,15 @@ def _validate(A, B, Q, R, N):
                   cols_what=f"m = {m} columns like B")
     if n == 0 or m == 0:
         raise DesignError(f"LQR needs n >= 1 states and m >= 1 inputs, found n = {n}, m = {m}")
+    # the cost must be bounded below: Q - N R^-1 N' >= 0 (a negative eigenvalue rewards a state)
+    Qe = Q - N @ np.linalg.solve(R, N.T) if np.any(N) else Q
+    ev = np.linalg.eigvalsh(0.5 * (Qe + Qe.T))
+    if ev[0] < -10 * n * np.finfo(float).eps * max(float(np.max(np.abs(ev))), np.finfo(float).tiny):
+        what = "Q - N R^-1 N'" if np.any(N) else "Q"
+        raise DesignError(
+            f"{what} must be positive semidefinite, found eigenvalue {ev[0]:.6g} "
+            f"(eigenvalues {np.array2string(ev, precision=4, separator=', ')})"
+        )
     return A, B, Q, R, N
 
 
@@ -158,15 +169,74 @@ def lqr_riccati(A: Any, B: Any, Q: Any, R: Any, N: Any | None = None) -> GainRes
     ev = closed_loop_eigenvalues(A, B, K)
     _stability(method, ev, solver, "ok")
     residual = riccati_residual(A, B, Q, R, N, P)
+    note = None
+    if not residual <= RICCATI_RTOL:
+        # an ill-conditioned equation (a nearly uncontrollable mode, weights over many
+        # decades): solve it in balanced coordinates and refine by Newton steps, keep the best
+        P2, residual2 = _refined(A, B, Q, R, N, P)
+        if residual2 < residual:
+            note = (f"the Riccati solution had relative residual {residual:.3g}; refined "
+                    f"(balanced coordinates, Newton steps) to {residual2:.3g}")
+            P, residual = P2, residual2
+            K = -np.linalg.solve(R, B.T @ P + N.T)
+            ev = closed_loop_eigenvalues(A, B, K)
+            _stability(method, ev, solver, "ok")
     if not residual <= RICCATI_RTOL:
         raise synthesis_failure(
-            method, "Riccati residual", f"relative residual {residual:.3g} > {RICCATI_RTOL:g}",
-            "the Riccati solution is inaccurate; rescale the weights Q, R", solver=solver, status="inaccurate",
+            method, "Riccati residual", f"relative residual {residual:.3g} > {RICCATI_RTOL:g}, ||P|| = {np.linalg.norm(P, 2):.3g}",
+            "the Riccati equation is too ill-conditioned to solve to the tolerance (the relative "
+            f"residual is the relative error of the gain, measured); {_cause(A, B, Q, R)}",
+            solver=solver, status="inaccurate",
         )
     return GainResult(
         K=K, method=method, closed_loop_eigenvalues=ev, solver=solver, solver_status="ok",
-        info={"P": P, "riccati_residual_rel": residual, "time_s": time.perf_counter() - t0},
+        info={"P": P, "riccati_residual_rel": residual, "time_s": time.perf_counter() - t0}, note=note,
     )
+
+
+def _cause(A, B, Q, R) -> str:
+    """What makes an LQR problem ill-conditioned, and what to change in the design file."""
+    ev, V = np.linalg.eig(A.T)  # left eigenvectors: |w' B| small = nearly uncontrollable
+    reach = np.linalg.norm(V.conj().T @ B, axis=1) / np.maximum(np.linalg.norm(V, axis=0), 1e-300)
+    reach = reach / max(float(np.linalg.norm(B, 2)), 1e-300)
+    i = int(np.argmin(reach))
+    spread = [float(np.max(e) / max(np.min(e), 1e-300)) for e in (np.linalg.eigvalsh(R),)]
+    qev = np.abs(np.linalg.eigvalsh(Q))
+    qspread = float(np.max(qev) / max(np.min(qev[qev > 0]) if np.any(qev > 0) else 1.0, 1e-300))
+    parts = []
+    if reach[i] < 1e-3:
+        parts.append(f"the mode at {complex(ev[i]):.4g} is nearly uncontrollable (|w' B| / ||B|| = "
+                     f"{reach[i]:.2g} for its left eigenvector w): change the actuation or the model")
+    if max(spread[0], qspread) > 1e8:
+        parts.append(f"the weights span {np.log10(max(spread[0], qspread)):.0f} decades: bring Q and R "
+                     "closer in the design file")
+    return "; ".join(parts) or "rescale the weights Q, R in the design file"
+
+
+def _refined(A, B, Q, R, N, P):
+    """``P`` refined: the CARE in balanced coordinates, then up to two Newton-Kleinman steps
+    (a Lyapunov solve each); the candidate with the smallest residual (given coordinates)."""
+    best = (P, riccati_residual(A, B, Q, R, N, P))
+    cands = []
+    t = np.diag(balancing(A))
+    try:
+        Pb = sla.solve_continuous_are(A * (1.0 / t)[:, None] * t[None, :], B / t[:, None],
+                                      Q * t[:, None] * t[None, :], R, s=N * t[:, None])
+        cands.append(Pb / t[:, None] / t[None, :])
+    except (np.linalg.LinAlgError, ValueError):
+        pass
+    for Pc in [P] + cands:
+        for _ in range(3):
+            Pc = 0.5 * (Pc + Pc.T)
+            r = riccati_residual(A, B, Q, R, N, Pc)
+            if r < best[1]:
+                best = (Pc, r)
+            K = np.linalg.solve(R, B.T @ Pc + N.T)
+            Ak = A - B @ K
+            if not np.max(np.linalg.eigvals(Ak).real) < 0:
+                break
+            Pc = sla.solve_continuous_lyapunov(Ak.T, -(Q + K.T @ R @ K - N @ K - K.T @ N.T))
+    return best
 
 
 def _solve_block(A, B, Q, R, N, solver, solver_options, scale):
@@ -268,8 +338,58 @@ def lqr_lmi(
     method = "lqr_lmi"
     t0 = time.perf_counter()
     A, B, Q, R, N = _validate(A, B, Q, R, N)
-    n, m = B.shape
     _require_stabilisable(method, A, B, solver)
+    args = (A, B, Q, R, N, solver, solver_options, decompose, scale, rtol)
+    try:
+        res = _lmi_attempt(*args, T=None)
+    except SynthesisError as exc:
+        if exc.status == "user_limit":
+            raise  # the caller's own iteration limit: not a numerical failure to rescue
+        first = exc
+    else:
+        res.info["time_s"] = time.perf_counter() - t0
+        return res
+    # the LMI failed in the given coordinates: balanced ones, then the Riccati solution's
+    failures = [f"given coordinates: {first.check} ({first.status})"]
+    try:
+        ric = lqr_riccati(A, B, Q, R, N)
+    except SynthesisError as exc:
+        ric, ric_error = None, exc
+    candidates = [("balanced", balancing(A))]
+    if ric is not None:
+        L = congruence(np.asarray(ric.info["P"]))
+        if L is not None:
+            candidates.append(("riccati", np.linalg.inv(L).T))  # T' P T = I
+    for name, T in candidates:
+        try:
+            res = _lmi_attempt(*args, T=T)
+        except SynthesisError as exc:
+            failures.append(f"{name} coordinates: {exc.check} ({exc.status})")
+            continue
+        res.info.update(coordinates=name, time_s=time.perf_counter() - t0)
+        return dataclasses.replace(res, note=f"the LMI failed in the given coordinates ({failures[0]}); "
+                                   f"solved in {name} coordinates and checked in the given ones")
+    if ric is None:
+        raise synthesis_failure(
+            method, first.check, first.value,
+            "the LMI failed in every coordinates tried (" + "; ".join(failures) + ") and so did the "
+            f"Riccati equation ({ric_error.check}): {ric_error.hint}", solver=solver, status=first.status,
+        )
+    info = dict(ric.info, lmi_failures=failures, time_s=time.perf_counter() - t0)
+    return dataclasses.replace(
+        ric, info=info, note="the LMI failed in every coordinates tried (" + "; ".join(failures)
+        + "); the gain is the Riccati solution, its residual checked")
+
+
+def _lmi_attempt(A, B, Q, R, N, solver, solver_options, decompose, scale, rtol, *, T):
+    """One LMI solve in coordinates ``x = T x~`` (None: the given ones), checked in the given ones."""
+    method = "lqr_lmi"
+    A0, B0, Q0, N0 = A, B, Q, N
+    if T is not None:
+        Ti = np.linalg.inv(T)
+        A, B, Q, N = Ti @ A @ T, Ti @ B, T.T @ Q @ T, T.T @ N
+        decompose = decompose and np.count_nonzero(T - np.diag(np.diag(T))) == 0
+    n, m = B.shape
     if decompose:
         blocks = decoupled_blocks(n, m, [("xx", A), ("xx", Q), ("xu", B), ("xu", N), ("uu", R)])
     else:
@@ -298,12 +418,16 @@ def lqr_lmi(
                 "unbounded": "trace(P) is unbounded: (A, B) is not stabilisable or an "
                 "unstable mode is not penalised",
             }.get(st.split("_")[0], "the solver did not converge: raise its iteration limit "
-                  "(solver_options={'max_iter': ...}), or try solver='SCS'")
+                  "(solver_options={'max_iter': ...}), or use solver: riccati in the design file")
             raise synthesis_failure(method, "solver status", st, hint, solver=solver, status=st)
         if st != "optimal":
             status = st
         P[np.ix_(ix, ix)] = Pb
     P = 0.5 * (P + P.T)
+    if T is not None:  # back to the given coordinates: P = T^-T P~ T^-1
+        A, B, Q, N = A0, B0, Q0, N0
+        P = Ti.T @ P @ Ti
+        P = 0.5 * (P + P.T)
     K = -np.linalg.solve(R, B.T @ P + N.T)
 
     # --- a-posteriori checks with the extracted numbers, original coordinates
@@ -313,15 +437,15 @@ def lqr_lmi(
     if residual > rtol * lnorm:
         raise synthesis_failure(
             method, "LMI >= 0 (recomputed)", residual / lnorm,
-            "the solver's P violates the LMI; tighten solver tolerances or rescale",
+            "the solver's P violates the LMI; use solver: riccati in the design file",
             solver=solver, status=status,
         )
     ric = riccati_residual(A, B, Q, R, N, P)
     if ric > rtol:
         raise synthesis_failure(
             method, "Riccati residual (optimality)", ric,
-            "the LMI optimum is not the Riccati solution to the tolerance; tighten solver "
-            "tolerances (solver_options) or enable scaling", solver=solver, status=status,
+            "the LMI optimum is not the Riccati solution to the tolerance; use solver: riccati "
+            "in the design file", solver=solver, status=status,
         )
     ev = closed_loop_eigenvalues(A, B, K)
     _stability(method, ev, solver, status)
@@ -336,6 +460,6 @@ def lqr_lmi(
             "riccati_residual_rel": ric,
             "blocks": [b["x"].tolist() for b in blocks],
             "passes": passes,
-            "time_s": time.perf_counter() - t0,
+            "coordinates": "given" if T is None else "scaled",
         },
     )

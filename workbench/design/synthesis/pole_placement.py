@@ -53,8 +53,10 @@ def place_poles(A: Any, B: Any, poles: Any, *, rtol: float = 1e-6) -> GainResult
         closed right half plane are placed as requested (the result records the
         eigenvalues and ``result.is_stable`` is False; a verifier elsewhere flags them).
     rtol : float
-        The achieved eigenvalues must match the requested ones (optimal matching) to
-        ``rtol * max(1, max |pole|)``.
+        The characteristic polynomial of ``A + B K`` must match the requested one, each
+        coefficient to ``rtol`` relative to the same coefficient of ``prod(s + |p_j|)``
+        (eigenvalues of a repeated pole are too sensitive to compare; their distance after
+        optimal matching is reported in ``info["pole_error"]``).
 
     Returns
     -------
@@ -111,6 +113,19 @@ def place_poles(A: Any, B: Any, poles: Any, *, rtol: float = 1e-6) -> GainResult
                     raise
             caught = [str(x.message) for x in w]
     except Exception as exc:  # place/acker failure: uncontrollable pair, bad poles ...
+        rank = int(np.linalg.matrix_rank(B))
+        vals, counts = np.unique(np.round(p, 12), return_counts=True)
+        if np.any(counts > rank):
+            pole = complex(vals[np.argmax(counts)])
+            pole_txt = f"{pole.real:g}" if pole.imag == 0 else f"{pole:g}"
+            raise synthesis_failure(
+                "pole_placement", "pole multiplicity <= rank(B)",
+                f"pole {pole_txt} requested {int(np.max(counts))} times, rank(B) = {rank}",
+                "control.place (scipy) places a pole at most rank(B) times and control.acker "
+                "takes one input only; request distinct poles, or per-axis poles (one chain's "
+                "worth) for a chain system",
+                solver=solver, status="error",
+            ) from exc
         raise synthesis_failure(
             "pole_placement", "placement", f"{type(exc).__name__}: {exc}",
             "the pair (A, B) must be controllable for arbitrary placement; check B and "
@@ -119,12 +134,18 @@ def place_poles(A: Any, B: Any, poles: Any, *, rtol: float = 1e-6) -> GainResult
     K = -np.atleast_2d(Kp)
     ev = closed_loop_eigenvalues(A, B, K)
     err = _pole_mismatch(ev, p)
-    tol = rtol * max(1.0, float(np.max(np.abs(p))))
-    if not np.isfinite(err) or err > tol:
+    # The check is on the characteristic polynomial, not on the eigenvalues: a k-fold pole
+    # is a k-th root of round-off (the eigenvalues of the exact gain for (-2) x 4 scatter by
+    # ~4e-4), while the polynomial's coefficients are well defined. Coefficient i is compared
+    # relative to coefficient i of prod(s + |p_j|), which bounds it.
+    cerr = float(np.max(np.abs(np.poly(A + B @ K) - np.poly(p).real) / np.abs(np.poly(-np.abs(p)))))
+    tol = rtol
+    if not np.isfinite(cerr) or cerr > tol:
         raise synthesis_failure(
-            "pole_placement", "achieved poles = requested poles", err,
-            f"eigenvalues of A + B K differ from the requested poles by {err:.3g} > {tol:.3g}; "
-            "the pair (A, B) may be (nearly) uncontrollable or the placement ill-conditioned",
+            "pole_placement", "characteristic polynomial of A + B K = requested", cerr,
+            f"the coefficients of det(sI - A - B K) differ from those of the requested poles by "
+            f"{cerr:.3g} (relative) > {tol:.3g}; the pair (A, B) is nearly uncontrollable or the "
+            "placement ill-conditioned: request slower or distinct poles",
             solver=solver, status="inaccurate",
         )
     return GainResult(
@@ -136,6 +157,7 @@ def place_poles(A: Any, B: Any, poles: Any, *, rtol: float = 1e-6) -> GainResult
         info={
             "requested_poles": p,
             "pole_error": err,
+            "charpoly_error_rel": cerr,
             "warnings": caught,
             "time_s": time.perf_counter() - t0,
         },
