@@ -4,7 +4,7 @@ The flow: :mod:`~workbench.campaign.sampling` draws sample ``i`` of seed ``S``,
 :mod:`~workbench.campaign.shipping` carries the loops the client built to the workers,
 :mod:`~workbench.campaign.worker` runs samples on built closed loops,
 :mod:`~workbench.campaign.rows` writes and reads ``samples.csv``,
-:mod:`~workbench.campaign.summary` turns rows into statistics, and
+:mod:`~workbench.campaign.summary` turns rows into statistics,
 :mod:`~workbench.campaign.manifest` reads and writes ``campaign.json``, and
 :mod:`~workbench.campaign.run` schedules, resumes, loads and re-runs campaigns.
 """
