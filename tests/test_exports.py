@@ -192,7 +192,8 @@ def test_generated_c_names_no_absolute_path(tmp_path):
     assert f"`pp.yaml` (sha256 `{desc['design_sha256'][:16]}" in res.files["readme"].read_text()
 
 
-def test_report_files_name_no_absolute_path(tmp_path, tmp_path_factory, monkeypatch):
+@pytest.mark.slow  # a whole `compare` (synthesis, verification, figures): about 4 s warm
+def test_report_files_name_no_absolute_path(tmp_path, monkeypatch):
     """`workbench compare` run from outside the checkout: index.html, metrics.csv, the
     sidecars and the .mat settings name no directory of the machine (the study, airframe and
     design files by file name and sha256, the build library by file name)."""
@@ -206,7 +207,8 @@ def test_report_files_name_no_absolute_path(tmp_path, tmp_path_factory, monkeypa
              "scenario": {"duration": 0.05, "sample_time": 0.001}}
     (tmp_path / "study.yaml").write_text(yaml.safe_dump(study))
     monkeypatch.chdir(tmp_path)  # nothing of the checkout is under the working directory
-    monkeypatch.setenv("WORKBENCH_CACHE", str(tmp_path_factory.getbasetemp() / "exports_cache"))
+    # the build cache the other tests use from the checkout (compiled once, shared)
+    monkeypatch.setenv("WORKBENCH_CACHE", str(ROOT / ".workbench_cache"))
     assert main(["compare", str(tmp_path / "study.yaml"), "-o", str(tmp_path / "out"), "--quiet"]) == 0
     out = tmp_path / "out"
     files = [out / "index.html", out / "metrics.csv", *sorted((out / "series").glob("*.json"))]
