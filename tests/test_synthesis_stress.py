@@ -270,3 +270,23 @@ def test_pole_repeated_more_than_rank_b_says_so():
     with pytest.raises(SynthesisError, match=r"pole -2 requested 8 times, rank\(B\) = 2") as exc:
         place_poles(np.kron(A4, np.eye(2)), np.kron(B4, np.eye(2)), [-2.0] * 8)
     assert "controllab" not in str(exc.value)
+
+
+def test_gamma_opt_invariant_on_badly_scaled_stiff_copy():
+    """A stiff plant (eigenvalues 1e-3 ... 1e3 in modulus, two unstable) and its copy x~ = D x: the same
+    gamma_opt (12.408, to 1e-5; measured 4e-15). Without both the balancing and the norm
+    certificate of hinf_riccati_central, the CARE test accepted gamma = 8.37 on the copy
+    (measured), far below the optimum."""
+    g = _rng(100)
+    n = 5
+    lam = -np.logspace(-3, 3, n) * g.choice([1, -1], n, p=[0.7, 0.3])
+    U = np.triu(g.standard_normal((n, n)), 1) * 0.5
+    V = np.eye(n) + 0.3 * g.standard_normal((n, n))
+    A = V @ (np.diag(lam) + U) @ np.linalg.inv(V)
+    B, Bw = g.standard_normal((n, 1)), g.standard_normal((n, 1))
+    Cz, Dz = np.vstack([np.eye(n), np.zeros((1, n))]), np.vstack([np.zeros((n, 1)), np.eye(1)])
+    d = np.logspace(-3, 3, n)[_rng(0).permutation(n)]
+    g0 = hinf_gamma_opt(A, B, Bw, Cz, Dz)
+    g1 = hinf_gamma_opt(np.diag(d) @ A @ np.diag(1 / d), d[:, None] * B, d[:, None] * Bw, Cz / d[None, :], Dz)
+    assert g0 == pytest.approx(12.408, rel=1e-4)
+    assert g1 == pytest.approx(g0, rel=1e-5)
