@@ -20,7 +20,7 @@ import math
 import numpy as np
 import pytest
 
-from workbench.design.error_systems import ErrorSystem
+from workbench.design.error_dynamics import ErrorSystem
 from workbench.design.ism import (
     MAX_COND_GB,
     BoundaryLayerLaw,

@@ -267,6 +267,16 @@ def test_api_stays_callable_after_every_submodule_is_imported():
                 assert not isinstance(obj, types.ModuleType), f"{info.name}.{name} is a module"
 
 
+def test_no_package_exports_a_name_of_its_own_submodule():
+    """A package whose ``__all__`` names a function ``f`` has no submodule ``f``: importing
+    that submodule would make ``package.f`` the module (the bug of ``wb.verify`` once)."""
+    for info in pkgutil.walk_packages(workbench.__path__, "workbench."):
+        if info.ispkg:
+            pkg = importlib.import_module(info.name)
+            subs = {m.name for m in pkgutil.iter_modules(pkg.__path__)}
+            assert subs.isdisjoint(pkg.__all__), (info.name, subs & set(pkg.__all__))
+
+
 def test_no_subpackage_shadows_a_top_level_name():
     """No direct child of ``workbench`` is named like a name of the top-level API."""
     children = {m.name for m in pkgutil.iter_modules(workbench.__path__)}

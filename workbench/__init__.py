@@ -29,7 +29,7 @@ In a notebook the designs, verifications and results show as HTML tables, and re
 give ``to_dataframe()`` (pandas) with the columns named with their units.
 """
 
-from importlib import import_module, metadata
+from importlib import metadata
 
 try:
     __version__ = metadata.version("workbench")
@@ -45,21 +45,20 @@ from .errors import (  # noqa: E402
     SynthesisError,
     WorkbenchError,
 )
-from .model import (  # noqa: E402
-    Airframe,
-    AirframeInspection,
-    FeedbackLinearization,
-    HeliModel,
-    HoverTrim,
-    airframe_from_dict,
-    inspect_airframe,
-    load_airframe,
-    reference_vector,
-)
+from .lazy import lazy_exports  # noqa: E402
 
 #: name -> package that defines it, imported on first access (PEP 562). No subpackage of
 #: workbench shares a name with one of these, so importing a subpackage never replaces them.
 _LAZY = {
+    "Airframe": "model",
+    "AirframeInspection": "model",
+    "FeedbackLinearization": "model",
+    "HeliModel": "model",
+    "HoverTrim": "model",
+    "airframe_from_dict": "model",
+    "inspect_airframe": "model",
+    "load_airframe": "model",
+    "reference_vector": "model",
     "Design": "design",
     "load_design": "design",
     "design_from_spec": "design",
@@ -93,32 +92,16 @@ _LAZY = {
 }
 
 
-def __getattr__(name):
-    if name in _LAZY:
-        return getattr(import_module(f".{_LAZY[name]}", __name__), name)
-    raise AttributeError(f"module 'workbench' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)
 
 
 __all__ = [
-    "Airframe",
-    "AirframeInspection",
     "CodegenError",
     "ConfigError",
     "DesignError",
-    "FeedbackLinearization",
-    "HeliModel",
-    "HoverTrim",
     "ModelError",
     "SimulationError",
     "SynthesisError",
     "WorkbenchError",
-    "airframe_from_dict",
-    "inspect_airframe",
-    "load_airframe",
-    "reference_vector",
     *_LAZY,
 ]

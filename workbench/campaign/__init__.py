@@ -9,13 +9,26 @@ The flow: :mod:`~workbench.campaign.sampling` draws sample ``i`` of seed ``S``,
 :mod:`~workbench.campaign.run` schedules, resumes, loads and re-runs campaigns.
 """
 
-from .manifest import MANIFEST
-from .rows import ROW_FIELDS
-from .run import CampaignFailed, load_campaign, rerun_sample, run_campaign
-from .sampling import Sample, draw_sample
-from .shipping import WorkerKit
-from .summary import CampaignResult, DesignSummary, summarise
-from .worker import run_kit_samples, run_samples
+from ..lazy import lazy_exports
+
+#: public name -> the module that defines it, imported on first use (PEP 562)
+_EXPORTS = {
+    "CampaignFailed": "run",
+    "CampaignResult": "summary",
+    "DesignSummary": "summary",
+    "MANIFEST": "manifest",
+    "ROW_FIELDS": "rows",
+    "Sample": "sampling",
+    "WorkerKit": "shipping",
+    "draw_sample": "sampling",
+    "load_campaign": "run",
+    "rerun_sample": "run",
+    "run_campaign": "run",
+    "run_kit_samples": "worker",
+    "run_samples": "worker",
+    "summarise": "summary",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __all__ = [
     "MANIFEST",

@@ -10,9 +10,26 @@ math through CasADi's code generator, the API and build files from templates),
 >>> ctrl = load_c(build_c(res.out_dir))                           # doctest: +SKIP
 """
 
-from .binding import CompiledController, CStep, CStepFunction, load_c
-from .build import CFLAGS, LAW_CFLAGS, build_c, read_manifest
-from .emit import STATUS_BAD_ARGUMENT, STATUS_CODES, STATUS_NONFINITE, CodegenResult, describe, generate_c
+from ..lazy import lazy_exports
+
+#: public name -> the module that defines it, imported on first use (PEP 562)
+_EXPORTS = {
+    "CFLAGS": "build",
+    "CStep": "binding",
+    "CStepFunction": "binding",
+    "CodegenResult": "emit",
+    "CompiledController": "binding",
+    "LAW_CFLAGS": "build",
+    "STATUS_BAD_ARGUMENT": "emit",
+    "STATUS_CODES": "emit",
+    "STATUS_NONFINITE": "emit",
+    "build_c": "build",
+    "describe": "emit",
+    "generate_c": "emit",
+    "load_c": "binding",
+    "read_manifest": "build",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __all__ = [
     "CFLAGS",

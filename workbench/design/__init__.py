@@ -1,6 +1,6 @@
 """Controller designs: error systems, nominal gains, sliding manifolds and laws, the controller.
 
-- :mod:`~workbench.design.error_systems`: the linear error systems (29)-(30).
+- :mod:`~workbench.design.error_dynamics`: the linear error systems (29)-(30) (:func:`error_systems`).
 - :mod:`~workbench.design.synthesis`: pole placement, LQR, H-infinity by LMI.
 - :mod:`~workbench.design.laws`: the law interface and the nominal law u = K e.
 - :mod:`~workbench.design.ism`: ISM manifolds (projection, output Eq. 27) and sliding laws.
@@ -10,10 +10,22 @@
   :class:`Design` built from it (:func:`load_design`).
 """
 
-from .build import ChannelDesign, Design, design_from_spec, load_design
-from .controller import Controller
-from .error_systems import ErrorSystem, ErrorSystems, error_systems
-from .spec import DesignSpec, load_spec
+from ..lazy import lazy_exports
+
+#: public name -> the module that defines it, imported on first use (PEP 562)
+_EXPORTS = {
+    "ChannelDesign": "build",
+    "Controller": "controller",
+    "Design": "build",
+    "DesignSpec": "spec",
+    "ErrorSystem": "error_dynamics",
+    "ErrorSystems": "error_dynamics",
+    "design_from_spec": "build",
+    "error_systems": "error_dynamics",
+    "load_design": "build",
+    "load_spec": "spec",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __all__ = [
     "ChannelDesign",

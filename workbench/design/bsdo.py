@@ -24,7 +24,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import DesignError
-from .error_systems import ErrorSystem
+from .error_dynamics import ErrorSystem
 from .laws import ErrorLaw
 
 __all__ = ["BacksteppingObserverLaw"]

@@ -29,7 +29,7 @@ from ..model.linearization import FeedbackLinearization
 from ..notebook import html_table
 from .bsdo import BacksteppingObserverLaw
 from .controller import Controller
-from .error_systems import ErrorSystem, ErrorSystems, error_systems
+from .error_dynamics import ErrorSystem, ErrorSystems, error_systems
 from .ism import BoundaryLayerLaw, IsmLaw, SecondOrderLaw, check_gb, output_manifold, projection_manifold
 from .laws import ErrorLaw, NominalLaw
 from .spec import (

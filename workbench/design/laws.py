@@ -12,7 +12,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .error_systems import ErrorSystem
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .error_dynamics import ErrorSystem
 
 __all__ = [
     "ErrorLaw",

@@ -9,11 +9,23 @@
   :mod:`~workbench.model.symbolic`: ``workbench inspect`` and the derived expressions in LaTeX.
 """
 
-from .airframe import Airframe, airframe_from_dict, load_airframe
-from .helicopter import HeliModel
-from .inspection import AirframeInspection, inspect_airframe
-from .latex import drift_expressions, write_drift_latex
-from .linearization import FeedbackLinearization, HoverTrim, reference_vector
+from ..lazy import lazy_exports
+
+#: public name -> the module that defines it, imported on first use (PEP 562)
+_EXPORTS = {
+    "Airframe": "airframe",
+    "AirframeInspection": "inspection",
+    "FeedbackLinearization": "linearization",
+    "HeliModel": "helicopter",
+    "HoverTrim": "linearization",
+    "airframe_from_dict": "airframe",
+    "drift_expressions": "latex",
+    "inspect_airframe": "inspection",
+    "load_airframe": "airframe",
+    "reference_vector": "linearization",
+    "write_drift_latex": "latex",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __all__ = [
     "Airframe",

@@ -5,8 +5,16 @@ results, metrics) and writes ``index.html``, ``metrics.csv`` and each design's t
 (``<design>.csv``, ``<design>.mat``). Figures are drawn from the result objects only.
 """
 
-from .comparison import Comparison, compare
-from .html import Report, write_study_report
-from .robustness import write_robustness_report
+from ..lazy import lazy_exports
+
+#: public name -> the module that defines it, imported on first use (PEP 562)
+_EXPORTS = {
+    "Comparison": "comparison",
+    "Report": "html",
+    "compare": "comparison",
+    "write_robustness_report": "robustness",
+    "write_study_report": "html",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __all__ = ["Comparison", "Report", "compare", "write_robustness_report", "write_study_report"]

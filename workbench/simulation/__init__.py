@@ -13,15 +13,28 @@
 - :func:`simulate`: the one-call entry point.
 """
 
-from .closed_loop import ClosedLoop, plant_parameters
-from .disturbances import LumpedDisturbance, WindModel
-from .health import HEALTH_CODES
-from .metrics import Metrics, compute_metrics
-from .references import figure_eight, from_expressions, hover
-from .result import SimResult
-from .rollout import BACKENDS, DEFAULT_CHUNK, reference_samples
-from .run import simulate
-from .scenario import Scenario
+from ..lazy import lazy_exports
+
+#: public name -> the module that defines it, imported on first use (PEP 562)
+_EXPORTS = {
+    "BACKENDS": "rollout",
+    "ClosedLoop": "closed_loop",
+    "DEFAULT_CHUNK": "rollout",
+    "HEALTH_CODES": "health",
+    "LumpedDisturbance": "disturbances",
+    "Metrics": "metrics",
+    "Scenario": "scenario",
+    "SimResult": "result",
+    "WindModel": "disturbances",
+    "compute_metrics": "metrics",
+    "figure_eight": "references",
+    "from_expressions": "references",
+    "hover": "references",
+    "plant_parameters": "closed_loop",
+    "reference_samples": "rollout",
+    "simulate": "run",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __all__ = [
     "BACKENDS",

@@ -29,7 +29,6 @@ from typing import ClassVar
 
 import casadi as ca
 import numpy as np
-from scipy.signal import lfilter
 
 from .. import signals as sig
 from ..config import check_matrix, check_real, check_seed
@@ -424,6 +423,10 @@ class WindModel:
             std = h * self.rho * self.sigma
         dr = np.zeros((n, 2))
         # d_r[k] = a d_r[k-1] + w[k-1] for k >= 1, d_r[0] = 0
+        # scipy.signal costs most of a second to import: only the wind's samples need it, so a
+        # campaign worker or a notebook that never samples a wind does not pay for it
+        from scipy.signal import lfilter
+
         dr[1:] = lfilter([1.0], [1.0, -a], std * z, axis=0)
         return mean + dr
 

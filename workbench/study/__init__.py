@@ -6,8 +6,18 @@
   design and never stops at a failing one.
 """
 
-from .loading import Study, load_study, study_from_spec
-from .run import StudyEntry, StudyResult, run_study
-from .spec import StudySpec
+from ..lazy import lazy_exports
+
+#: public name -> the module that defines it, imported on first use (PEP 562)
+_EXPORTS = {
+    "Study": "loading",
+    "StudyEntry": "run",
+    "StudyResult": "run",
+    "StudySpec": "spec",
+    "load_study": "loading",
+    "run_study": "run",
+    "study_from_spec": "loading",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
 __all__ = ["Study", "StudyEntry", "StudyResult", "StudySpec", "load_study", "run_study", "study_from_spec"]
