@@ -403,3 +403,31 @@ class TestCorruptFiles:
         (rep / "index.html").write_text("<html>a study report</html>")
         for argv in (["--samples", 1, "--workers", 1], ["--rerun", 0]):
             self._refused(["montecarlo", study, *argv, "--quiet", "-o", rep], rep, ("study report", "index.html"))
+
+
+class TestCampaignSize:
+    """``--samples 1e12`` must be refused before anything runs (the issue: it hung, building
+    the bookkeeping of 8e12 rows); the limit is explicit and can be raised."""
+
+    def test_a_huge_campaign_is_refused_in_one_line_touching_nothing(self, study, tmp_path):
+        out = tmp_path / "mc"
+        with pytest.raises(ConfigError, match=r"samples: 1000000000000 samples x 2 designs = 2000000000000 rows"):
+            run_campaign(study, 10**12, out, workers=1)
+        assert not out.exists()
+
+    def test_the_limit_counts_rows_and_can_be_raised(self, study, tmp_path):
+        # 2 designs: 5 samples are 10 rows; a limit of 9 refuses them, 10 accepts them
+        with pytest.raises(ConfigError, match="expected at most max_rows = 9 rows"):
+            run_campaign(study, 5, tmp_path / "a", workers=1, max_rows=9)
+        from workbench.campaign.run import MAX_ROWS
+
+        assert MAX_ROWS == 10_000_000
+
+    def test_cli_max_rows_is_one_line_exit_2(self, study, tmp_path, capsys):
+        from workbench.cli import main
+
+        assert main(["montecarlo", str(study), "--samples", "3", "--max-rows", "5", "-o", str(tmp_path / "m"),
+                     "--quiet"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "3 samples x 2 designs = 6 rows" in err[0]
+        assert not (tmp_path / "m").exists()

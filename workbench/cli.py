@@ -121,7 +121,7 @@ def _cmd_montecarlo(args: argparse.Namespace) -> int:
         campaign = run_campaign(
             args.study, args.samples, args.output, seed=0 if args.seed is None else args.seed, workers=args.workers,
             scheduler=args.scheduler, progress=not args.quiet, samples_per_task=args.samples_per_task,
-            ship=not args.no_ship,
+            ship=not args.no_ship, max_rows=args.max_rows or None,
         )
     except CampaignFailed as exc:
         print(f"error: campaign incomplete: {exc}", file=sys.stderr)
@@ -181,6 +181,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-ship", action="store_true", help="every worker loads the study files (same path) and compiles "
                    "its closed loops itself (a C compiler, $CC or gcc, on every worker)")
     p.add_argument("--samples-per-task", type=int, default=1, metavar="K", help="samples per task sent to a worker (default 1)")
+    p.add_argument("--max-rows", type=int, default=10_000_000, metavar="R",
+                   help="refuse a campaign of more rows (samples x designs) than this (default 1e7; 0: no limit)")
     p.add_argument("--rerun", type=int, metavar="ID", help="re-run sample ID alone: full time series and report in DIR/rerun_ID")
     p.add_argument("--design", action="append", metavar="NAME", help="with --rerun: only this design (repeatable)")
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="campaign directory")

@@ -40,6 +40,7 @@ from .summary import CampaignResult
 from .worker import INFRASTRUCTURE_ERRORS, build_loops, install_kit, run_kit_samples, run_rows, run_samples, worker_name
 
 __all__ = [
+    "MAX_ROWS",
     "CampaignFailed",
     "campaign_samples",
     "campaign_seed",
@@ -126,6 +127,12 @@ class _Bar:
         self.bar.close()
 
 
+#: Default largest campaign, in rows (samples x designs), that :func:`run_campaign` accepts.
+MAX_ROWS = 10_000_000
+#: Bytes of one row of ``samples.csv``, about (13 numbers and a short reason), for the estimate.
+ROW_BYTES = 200
+
+
 # ============================================================================== running
 def run_campaign(
     study_path: str | PathLike[str],
@@ -139,6 +146,7 @@ def run_campaign(
     cache_dir: str | PathLike[str] | None = None,
     progress: Callable[[int, int], None] | bool = False,
     ship: bool = True,
+    max_rows: int | None = MAX_ROWS,
 ) -> CampaignResult:
     """Run (or resume) a campaign and return its rows.
 
@@ -172,6 +180,10 @@ def run_campaign(
         need neither the study files nor a compiler (a worker of another machine type
         builds for itself). False: every worker process loads the study from its path
         and builds (the same files at the same path, a C compiler on every worker).
+    max_rows : int or None
+        Refuse a campaign of more than this many rows (samples x designs) before anything
+        runs or is written (default :data:`MAX_ROWS`: ten million rows are about 2 GB of
+        ``samples.csv`` and as much memory for the bookkeeping); None for no limit.
 
     Raises
     ------
@@ -193,6 +205,12 @@ def run_campaign(
         check_int(workers, "workers", 1)
     study_path = Path(study_path).resolve()
     study = load_study(study_path)
+    n_rows = samples * len(study.design_names)
+    if max_rows is not None and n_rows > check_int(max_rows, "max_rows", 1):
+        raise ConfigError(
+            f"{samples} samples x {len(study.design_names)} designs = {n_rows} rows (about "
+            f"{n_rows * ROW_BYTES / 1e9:.3g} GB of samples.csv); expected at most max_rows = {max_rows} rows: "
+            "raise max_rows (--max-rows) to run a campaign this large", key="samples")
     shash = study_hash(study_path, study)
     out = Path(out_dir)
     manifest = check_campaign_directory(out, RESULTS)
