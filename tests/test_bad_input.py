@@ -179,6 +179,23 @@ class TestOverflowingExpressions:
         msg = str(err)
         assert f"entry {entry} (x = {x!r})" in msg and f"is {value} at {time}" in msg
 
+    def test_a_derivative_that_blows_up_is_refused_not_hung(self, tmp_path):
+        """A product of 35 sines: by the product rule its k-th derivative has about 35**k
+        terms of 35 factors (9e4 sympy nodes at order 2, 1e8 at order 4), which hung sympy for
+        minutes; the bound on the size of each derivative refuses it at order 2."""
+        x = "*".join(f"sin({k}*t)" for k in range(1, 36))
+        err = rejected(study_file(tmp_path, {"reference": {"type": "expressions", "x": x, "y": 0, "z": 0}}))
+        assert err.key == "scenario.reference"
+        assert f"derivative of order 2 of x has more than {R.MAX_DERIVATIVE_NODES} operations" in str(err)
+
+    def test_the_derivative_bound_leaves_the_built_in_references_alone(self):
+        """The smoothed figure-8 (the largest built-in reference) is far inside the bound."""
+        import sympy as sp
+
+        pos, _ = R.figure_eight(smooth=3.0).derivatives
+        largest = max(sum(1 for _ in sp.preorder_traversal(c)) for triple in pos for c in triple)
+        assert largest < R.MAX_DERIVATIVE_NODES / 20  # measured: 740 nodes, the 4th derivative of x_d
+
     def test_library_function_returns_the_samples(self):
         t = np.arange(11) * 0.1
         refs = check_samples(R.from_expressions("3*sin(t)", "0", "0"), t)

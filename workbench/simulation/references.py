@@ -50,6 +50,7 @@ from .expressions import T, exact_number, parse_expression
 __all__ = [
     "POSITION_ORDER",
     "REF_SIZE",
+    "MAX_DERIVATIVE_NODES",
     "YAW_ORDER",
     "Reference",
     "SymbolicReference",
@@ -151,11 +152,11 @@ class SymbolicReference:
         derivative of ``(x_d, y_d, z_d)``, ``yaw[k]`` the k-th derivative of ``psi_d``.
         """
         pos = [(self.x, self.y, self.z)]
-        for _ in range(POSITION_ORDER):
-            pos.append(tuple(sp.diff(c, T) for c in pos[-1]))
+        for order in range(1, POSITION_ORDER + 1):
+            pos.append(tuple(_bounded(sp.diff(c, T), n, order) for n, c in zip("xyz", pos[-1])))
         yaw = [self.psi]
-        for _ in range(YAW_ORDER):
-            yaw.append(sp.diff(yaw[-1], T))
+        for order in range(1, YAW_ORDER + 1):
+            yaw.append(_bounded(sp.diff(yaw[-1], T), "psi", order))
         return tuple(pos), tuple(yaw)
 
     @cached_property
@@ -419,7 +420,10 @@ def from_expressions(
         "user-defined expressions", tuple((c, str(v)) for c, v in texts.items()),
     )
     # translate now, so that a failure names the file and key instead of surfacing later
-    pos, yaw = ref.derivatives
+    try:
+        pos, yaw = ref.derivatives
+    except ConfigError as exc:
+        raise exc.located(source, key) from None
     tsym = ca.SX.sym("t")
     comps = ("x", "y", "z")
     for order, triple in enumerate(pos):
@@ -428,6 +432,28 @@ def from_expressions(
     for order, e in enumerate(yaw):
         _checked_translation(e, tsym, source, f"{key}.psi", order)
     return ref
+
+
+#: Largest derivative expression, in sympy nodes, that a reference may have. The built-in
+#: references stay below 1000 (the smoothed figure-8's fourth derivative has 740); a product
+#: of 35 sines has about 9e4 nodes at order 2 and hung sympy at order 4 (differentiation
+#: grows the expression by the product rule), so the bound refuses it after order 2.
+MAX_DERIVATIVE_NODES = 20_000
+
+
+def _bounded(expr: sp.Expr, component: str, order: int) -> sp.Expr:
+    """``expr`` if it has at most :data:`MAX_DERIVATIVE_NODES` nodes, else a ConfigError
+    (counted lazily: the walk stops at the bound)."""
+    for n, _ in enumerate(sp.preorder_traversal(expr), 1):
+        if n > MAX_DERIVATIVE_NODES:
+            top = POSITION_ORDER if component != "psi" else YAW_ORDER
+            raise ConfigError(
+                f"the derivative of order {order} of {component} has more than {MAX_DERIVATIVE_NODES} "
+                "operations (differentiation grows a long product or composition by the product and "
+                f"chain rules); expected a reference whose derivatives up to order {top} stay small: "
+                "simplify the expression"
+            )
+    return expr
 
 
 def _checked_translation(expr, tsym, source, key, order) -> None:
