@@ -1,0 +1,82 @@
+"""The rollout backends on a toy step whose trajectory is known in closed form.
+
+Source: an analytic case. The step ``x+ = x + ref[0] w[0] + p``, ``c+ = c + 1``,
+``y = x[0] + c`` over N samples has ``x_N = x_0 + sum_k ref_k[0] w_k[0] + N p`` and
+``c_k = c_0 + k``; both backends (`_python_loop`, and `_chunked` over ``mapaccum(M)`` with
+the horizon padded to whole chunks) must give it, with and without the held input ``p`` (the
+``plant`` of a parametric closed loop). Also: a rollout Function of the wrong signature is
+refused by name, never evaluated into garbage.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from workbench.errors import SimulationError
+from workbench.signals import REFERENCE, WIND
+from workbench.simulation.rollout import _chunked, _python_loop
+
+N_REF, N_WIND = len(REFERENCE), len(WIND)
+
+
+def _step(held: bool) -> ca.Function:
+    x, c = ca.SX.sym("x", 2), ca.SX.sym("c")
+    ref, w = ca.SX.sym("ref", N_REF), ca.SX.sym("wind", N_WIND)
+    p = ca.SX.sym("p", 2)
+    drive = ref[0] * w[0] + (p if held else 0)
+    ins, names = [x, c, ref, w] + ([p] if held else []), ["x", "c", "ref", "wind"] + (["p"] if held else [])
+    return ca.Function("toy", ins, [x + drive, c + 1, x[0] + c], names, ["x_next", "c_next", "y"])
+
+
+def _rollout(step: ca.Function, M: int) -> ca.Function:
+    """``M`` samples in one Function, as `_chunked` takes it: the first two inputs
+    accumulated, ref and wind one column per sample, a held input given once."""
+    acc = step.mapaccum("toy_acc", M, 2)
+    ins = [ca.MX.sym(acc.name_in(i), acc.sparsity_in(i)) for i in range(4)]
+    args = list(ins)
+    if step.n_in() == 5:
+        p = ca.MX.sym("p", step.nnz_in(4))
+        ins.append(p)
+        args.append(ca.repmat(p, 1, M))
+    return ca.Function(f"toy_rollout{M}", ins, acc(*args))
+
+
+def _expected(x0, c0, refs, winds, p):
+    drive = refs[:, 0] * winds[:, 0]
+    x = x0 + np.cumsum(drive)[:, None] + np.arange(1, len(drive) + 1)[:, None] * p
+    c = c0 + np.arange(1, len(drive) + 1)
+    return x, c
+
+
+@pytest.mark.parametrize("held", [False, True])
+@pytest.mark.parametrize(("N", "M"), [(10, 4), (12, 4), (7, 7), (3, 5)])
+def test_both_backends_give_the_closed_form(held, N, M):
+    rng = np.random.default_rng(N * 10 + M)
+    refs, winds = rng.normal(size=(N, N_REF)), rng.normal(size=(N, N_WIND))
+    x0, c0, p = np.array([0.5, -1.0]), np.array([2.0]), np.array([0.25, -0.75])
+    extra = [p] if held else []
+    x_want, c_want = _expected(x0, c0, refs, winds, p if held else 0.0)
+    step = _step(held)
+    for X, C, Y in (_python_loop(step, x0, c0, refs, winds, extra),
+                    _chunked(_rollout(step, M), M, x0, c0, refs, winds, extra)):
+        np.testing.assert_allclose(X, x_want, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(C[:, 0], c_want, rtol=0, atol=1e-13)
+        y_want = np.concatenate([[x0[0]], x_want[:-1, 0]]) + np.concatenate([c0, c_want[:-1]])
+        np.testing.assert_allclose(Y[:, 0], y_want, rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("what", ["inputs", "input size", "chunk"])
+def test_a_rollout_function_of_the_wrong_signature_is_refused(what):
+    N, M = 8, 4
+    refs, winds = np.zeros((N, N_REF)), np.zeros((N, N_WIND))
+    x0, c0 = np.zeros(2), np.zeros(1)
+    if what == "inputs":  # a held input the caller does not give
+        fn, extra = _rollout(_step(True), M), []
+    elif what == "input size":  # a state of another size
+        fn, extra, x0 = _rollout(_step(False), M), [], np.zeros(3)
+    else:  # a rollout of another chunk length than the caller's M
+        fn, extra = _rollout(_step(False), M + 1), []
+    with pytest.raises(SimulationError, match="the rollout Function does not have the expected signature"):
+        _chunked(fn, M, x0, c0, refs, winds, extra)
