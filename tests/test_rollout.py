@@ -80,3 +80,31 @@ def test_a_rollout_function_of_the_wrong_signature_is_refused(what):
         fn, extra = _rollout(_step(False), M + 1), []
     with pytest.raises(SimulationError, match="the rollout Function does not have the expected signature"):
         _chunked(fn, M, x0, c0, refs, winds, extra)
+
+
+def test_reference_samples_memo_keeps_lengths_and_references_apart():
+    """One memo serves many horizons and references (a campaign samples each once): every
+    call equals the reference evaluated on its own (``SymbolicReference.evaluate``, a
+    different path through sympy's lambdified expressions)."""
+    from workbench.simulation.references import figure_eight, hover
+    from workbench.simulation.rollout import reference_samples
+
+    memo: dict = {}
+    a, b = figure_eight(), hover(position=(1.0, -2.0, -3.0), psi=0.5)
+    for ref, n in ((a, 5), (a, 7), (b, 7), (a, 5), (b, 3)):
+        t = np.linspace(6.5, 8.0, n)
+        np.testing.assert_allclose(reference_samples(ref, t, memo=memo), ref.evaluate(t), rtol=1e-12, atol=1e-12)
+
+
+def test_a_reference_of_the_wrong_size_is_refused():
+    from workbench.simulation.rollout import reference_samples
+
+    class Short:
+        name = "short"
+
+        def function(self):
+            t = ca.SX.sym("t")
+            return ca.Function("reference", [t], [ca.vertcat(t, t)])
+
+    with pytest.raises(SimulationError, match=r"must map a scalar t to ref \(18\)"):
+        reference_samples(Short(), np.arange(3.0))
