@@ -30,19 +30,4 @@ _EXPORTS = {
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
-__all__ = [
-    "MANIFEST",
-    "ROW_FIELDS",
-    "CampaignFailed",
-    "CampaignResult",
-    "DesignSummary",
-    "Sample",
-    "draw_sample",
-    "load_campaign",
-    "rerun_sample",
-    "run_campaign",
-    "run_kit_samples",
-    "run_samples",
-    "summarise",
-    "WorkerKit",
-]
+__all__ = sorted(_EXPORTS)

@@ -31,19 +31,4 @@ _EXPORTS = {
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
-__all__ = [
-    "CFLAGS",
-    "LAW_CFLAGS",
-    "STATUS_BAD_ARGUMENT",
-    "STATUS_CODES",
-    "STATUS_NONFINITE",
-    "CStep",
-    "CStepFunction",
-    "CodegenResult",
-    "CompiledController",
-    "build_c",
-    "describe",
-    "generate_c",
-    "load_c",
-    "read_manifest",
-]
+__all__ = sorted(_EXPORTS)

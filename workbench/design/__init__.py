@@ -27,15 +27,4 @@ _EXPORTS = {
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
-__all__ = [
-    "ChannelDesign",
-    "Controller",
-    "Design",
-    "DesignSpec",
-    "ErrorSystem",
-    "ErrorSystems",
-    "design_from_spec",
-    "error_systems",
-    "load_design",
-    "load_spec",
-]
+__all__ = sorted(_EXPORTS)

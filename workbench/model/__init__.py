@@ -27,16 +27,4 @@ _EXPORTS = {
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
-__all__ = [
-    "Airframe",
-    "AirframeInspection",
-    "FeedbackLinearization",
-    "HeliModel",
-    "HoverTrim",
-    "airframe_from_dict",
-    "drift_expressions",
-    "inspect_airframe",
-    "load_airframe",
-    "reference_vector",
-    "write_drift_latex",
-]
+__all__ = sorted(_EXPORTS)

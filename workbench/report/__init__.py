@@ -17,4 +17,4 @@ _EXPORTS = {
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
-__all__ = ["Comparison", "Report", "compare", "write_robustness_report", "write_study_report"]
+__all__ = sorted(_EXPORTS)

@@ -36,21 +36,4 @@ _EXPORTS = {
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
-__all__ = [
-    "BACKENDS",
-    "DEFAULT_CHUNK",
-    "HEALTH_CODES",
-    "ClosedLoop",
-    "LumpedDisturbance",
-    "Metrics",
-    "Scenario",
-    "SimResult",
-    "WindModel",
-    "compute_metrics",
-    "figure_eight",
-    "from_expressions",
-    "hover",
-    "plant_parameters",
-    "reference_samples",
-    "simulate",
-]
+__all__ = sorted(_EXPORTS)

@@ -20,4 +20,4 @@ _EXPORTS = {
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
-__all__ = ["Study", "StudyEntry", "StudyResult", "StudySpec", "load_study", "run_study", "study_from_spec"]
+__all__ = sorted(_EXPORTS)

@@ -10,4 +10,4 @@ _EXPORTS = {
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
-__all__ = ["Check", "Verification", "verify"]
+__all__ = sorted(_EXPORTS)
