@@ -190,6 +190,30 @@ def test_no_import_circle():
     assert cycles == [], f"import circles: {cycles}"
 
 
+#: The stages in the order of the flow (docs/architecture.md#rules): a module may import its
+#: own stage and the ones before it, never one after it.
+STAGES = ("errors", "config", "signals", "lazy", "notebook", "model", "design", "verification",
+          "simulation", "study", "campaign", "report", "codegen", "cli")
+
+
+def _stage(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 and parts[1] in STAGES else None
+
+
+def test_imports_run_down_the_flow():
+    """model imports nothing above it, design imports model, simulation design and model, and
+    study, campaign, report come after: no module-level import runs up the flow."""
+    bad = []
+    for m, imports in GRAPH.items():
+        for target, _names, in_function, line in imports:
+            a, b = _stage(m), _stage(target)
+            if a and b and not in_function and STAGES.index(b) > STAGES.index(a):
+                bad.append(f"{m}:{line} imports {target}, a later stage")
+    assert bad == []
+    assert _stage("workbench.simulation.closed_loop") == "simulation"  # the walker sees the stages
+
+
 def _package(module: str) -> str:
     """The stage package a module belongs to (workbench.X), or workbench for top-level files."""
     parts = module.split(".")
