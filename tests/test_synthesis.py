@@ -157,7 +157,10 @@ def test_lqr_lmi_equals_riccati_on_chain_and_eq29():
         np.testing.assert_allclose(lmi.K, ric.K, rtol=0, atol=1e-6 * scale)
         np.testing.assert_allclose(lmi.info["P"], ric.info["P"], rtol=0, atol=1e-6 * np.max(np.abs(ric.info["P"])))
         assert lmi.lmi_residual <= 1e-6 * np.linalg.norm(lmi.info["P"], 2)
-        assert lmi.is_stable and lmi.solver == "CLARABEL" and lmi.solver_status == "optimal"
+        # Clarabel's own verdict on these well-posed problems is "optimal" or, on some CPUs,
+        # "optimal_inaccurate"; the answer is trusted on the independent checks above (the
+        # Riccati gain to 1e-6, the LMI residual) and the closed-loop eigenvalues
+        assert lmi.is_stable and lmi.solver == "CLARABEL" and lmi.solver_status in ("optimal", "optimal_inaccurate")
     # the 12-state problem was split into the three axes
     assert lmi.info["blocks"] == [[0, 3, 6, 9], [1, 4, 7, 10], [2, 5, 8, 11]]
 

@@ -149,15 +149,20 @@ def test_lqr_riccati_refuses_hopeless_case_naming_the_cause():
 
 
 def test_lqr_riccati_refines_near_uncontrollable_case():
-    """nearunc2 (eps = 1e-5): scipy's CARE alone has relative residual 1.6e-5 and gain error
-    3e-5 (measured), refused before; refined, the residual is 2e-11, the gain within 1e-5 of
-    the 40-digit reference (measured 1.7e-6), and the result says so."""
+    """nearunc2 (eps = 1e-5): scipy's CARE alone misses the 40-digit reference gain (measured
+    3e-5 on one machine, 5e-6 on another: LAPACK's round-off on this case depends on the CPU)
+    with a relative residual far above RICCATI_RTOL, which was refused before. Refined, the
+    residual is below 1e-9, the gain within 1e-5 of the reference (measured 1.7e-6) and at
+    least 2x better than the unrefined one, and the result says so."""
+    from workbench.design.synthesis.lqr import RICCATI_RTOL, riccati_residual
+
     A, B, Q, R, _ = CASES["nearunc2"]
     P = sla.solve_continuous_are(A, B, Q, R)
     Kref = lqr_reference("nearunc2")
-    assert rel(-np.linalg.solve(R, B.T @ P), Kref) > 1e-5  # the unrefined answer is off
+    unrefined = rel(-np.linalg.solve(R, B.T @ P), Kref)
+    assert riccati_residual(A, B, Q, R, np.zeros(B.shape), P) > 100 * RICCATI_RTOL  # the case needs the refinement
     res = lqr_riccati(A, B, Q, R)
-    assert rel(res.K, Kref) <= 1e-5
+    assert rel(res.K, Kref) <= min(1e-5, unrefined / 2)
     assert res.note and "refined" in res.note and res.info["riccati_residual_rel"] <= 1e-9
 
 

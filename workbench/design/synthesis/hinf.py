@@ -331,9 +331,12 @@ def hinf_state_feedback(
     if gamma is not None and not gamma > gamma_opt:
         raise synthesis_failure(
             _METHOD, "gamma > minimum achievable gamma", gamma,
-            f"no gain achieves ||T_zw||_inf <= gamma = {gamma:.6g}: the minimum achievable gamma "
-            f"is {gamma_opt:.9g} (Riccati bisection); increase gamma above it, or set gamma: min",
-            solver=first.solver, status=first.status,
+            f"infeasible: no gain achieves ||T_zw||_inf <= gamma = {gamma:.6g}: the minimum achievable "
+            f"gamma is {gamma_opt:.9g} (Riccati bisection; the LMI solver reported {first.status}); "
+            "increase gamma above it, or set gamma: min",
+            # the verdict is the Riccati bound's, whatever the SDP solver's last status was
+            # (Clarabel reports infeasible or solver_error here depending on the machine)
+            solver=first.solver, status="infeasible",
         )
     failures = [f"given coordinates: {first.check} ({first.status})"]
     for coordinates in ("balanced", "riccati"):
