@@ -4,6 +4,8 @@
 - :mod:`~workbench.simulation.references`, :mod:`~workbench.simulation.expressions`: the
   reference trajectories (Eq. 39 and others).
 - :mod:`~workbench.simulation.disturbances`: the lumped disturbance of Eq. (37) and the wind.
+- :mod:`~workbench.simulation.sensors`: :class:`SensorModel`, the sensors' noise, bias,
+  latency and read period, and the computation delay of the command.
 - :mod:`~workbench.simulation.closed_loop`: :class:`ClosedLoop`, the plant, the disturbance and
   the controller as one step Function; divergence detection.
 - :mod:`~workbench.simulation.rollout`: the backends that roll the step out over a horizon;
@@ -24,6 +26,8 @@ _EXPORTS = {
     "LumpedDisturbance": "disturbances",
     "Metrics": "metrics",
     "Scenario": "scenario",
+    "SensorChannel": "sensors",
+    "SensorModel": "sensors",
     "SimResult": "result",
     "WindModel": "disturbances",
     "compute_metrics": "metrics",

@@ -18,6 +18,7 @@ from ..model.airframe import Airframe
 from ..signals import COMMAND, REFERENCE, STATE, WIND
 from .disturbances import UNCERTAINTIES, LumpedDisturbance, WindModel, delta_matrix
 from .references import figure_eight
+from .sensors import SensorModel
 
 __all__ = [
     "DEFAULT_MEMORY_LIMIT",
@@ -101,6 +102,11 @@ class Scenario:
         Largest memory estimate (:meth:`memory_estimate`) of one design's run, GB (1e9
         bytes; default :data:`DEFAULT_MEMORY_LIMIT`). A longer horizon is refused before
         anything is allocated (:meth:`n_steps`); ``None`` allows any size.
+    sensors : SensorModel
+        Noise, bias, latency and read period of the measured groups, and the computation
+        delay of the command (:mod:`workbench.simulation.sensors`, whose docstring gives the
+        order of one sample). Default :class:`~workbench.simulation.sensors.SensorModel` ``()``:
+        the paper's exact, undelayed state feedback (Assumption 2).
     """
 
     reference: Any = None
@@ -114,6 +120,7 @@ class Scenario:
     seed: int = 0
     divergence_bound: float = 100.0
     memory_limit: float | None = DEFAULT_MEMORY_LIMIT
+    sensors: SensorModel = field(default_factory=SensorModel)
 
     def __post_init__(self):
         if self.reference is None:
@@ -148,6 +155,8 @@ class Scenario:
         object.__setattr__(self, "divergence_bound", check_real(self.divergence_bound, "divergence_bound", positive=True))
         object.__setattr__(self, "memory_limit", check_real(self.memory_limit, "memory_limit", positive=True,
                                                             allow_none=True))
+        if not isinstance(self.sensors, SensorModel):
+            raise ConfigError(f"sensors: expected a SensorModel, found {type(self.sensors).__name__}")
 
     # ------------------------------------------------------------------ helpers
     def lumped(self, airframe: Airframe) -> LumpedDisturbance:
@@ -228,6 +237,7 @@ class Scenario:
             "seed": self.seed,
             "divergence_bound": self.divergence_bound,
             "reference": ref_info,
+            "sensors": self.sensors.settings(),
             "initial_state": "hover trim at the origin (T_m = m g, T_m' = 0)",
         }
         if unc == "matrix":

@@ -27,6 +27,7 @@ from ..simulation import reference_checks as RC
 from ..simulation import references as R
 from ..simulation.disturbances import WindModel
 from ..simulation.scenario import Scenario, same_sample_time, whole_samples
+from ..simulation.sensors import GROUPS, SensorChannel, SensorModel
 from .spec import FigureEightSpec, HoverSpec, StepSpec, StudySpec
 
 __all__ = [
@@ -90,6 +91,15 @@ def _reference(spec, source: str):
         if exc.file is not None:
             raise
         raise ConfigError(str(exc), file=source, key=key) from exc
+
+
+def _sensors(spec, source: str) -> SensorModel:
+    """``scenario.sensors`` (already checked by the schema) as the library's SensorModel."""
+    try:
+        channels = {g: SensorChannel(**getattr(spec, g).model_dump()) for g in GROUPS}
+        return SensorModel(**channels, computation_delay=spec.computation_delay, seed=spec.seed)
+    except ConfigError as exc:  # pragma: no cover - the schema has the library's bounds
+        raise ConfigError(str(exc), file=source, key="scenario.sensors") from exc
 
 
 def study_from_spec(spec: StudySpec, *, base: str | PathLike[str] = ".", source: str = "<study>") -> Study:
@@ -166,11 +176,12 @@ def study_from_spec(spec: StudySpec, *, base: str | PathLike[str] = ".", source:
                 wind.stationary_variance(Ts)  # checks h < 2 tau_c
     except ConfigError as exc:
         raise ConfigError(str(exc), file=source, key="scenario.wind") from exc
+    sensors = _sensors(sc.sensors, source)
     scenario = Scenario(
         reference=reference, duration=sc.duration, sample_time=sc.sample_time, substeps=sc.substeps,
         flapping=sc.flapping, uncertainty=sc.disturbances.uncertainty,
         uncertainty_seed=sc.disturbances.seed, wind=wind, seed=w.seed,
-        divergence_bound=sc.divergence_bound, memory_limit=sc.memory_limit,
+        divergence_bound=sc.divergence_bound, memory_limit=sc.memory_limit, sensors=sensors,
     )
     _check_run(scenario, grids, airframe, source, allow_unflyable=sc.allow_unflyable)
     published: dict[str, float] = {}

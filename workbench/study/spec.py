@@ -16,6 +16,9 @@ Song 2019) names
   ``duration``, ``sample_time``, ``substeps`` and ``divergence_bound``; ``memory_limit``
   (GB a run may need per design, null for none) and ``allow_unflyable`` (run a reference
   whose acceleration fails :func:`workbench.simulation.reference_checks.check_flyable`);
+  ``sensors`` (per measured group ``position``, ``velocity``, ``attitude``, ``body_rates``:
+  ``sigma``, ``bias``, ``latency``, ``every``; and ``computation_delay``, ``seed``: the
+  :class:`workbench.simulation.sensors.SensorModel`, ideal by default);
 * ``metrics``: ``window_start`` of the post-transient RMS;
 * ``simulation``: ``backend`` (compiled | vm | python) and ``chunk``;
 * ``published``: values to compare with, e.g. Table 2's RMS per design name.
@@ -23,21 +26,27 @@ Song 2019) names
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+import math
+import numbers
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, StrictBool, StrictInt
+from pydantic import BeforeValidator, Field, StrictBool, StrictInt
+from pydantic_core import PydanticCustomError
 
-from ..config import Frozen, PositiveReal, Real, Seed, defaults
+from ..config import Frozen, PositiveReal, Real, Seed, defaults, found
 from ..simulation.disturbances import UNCERTAINTIES, WindModel
 from ..simulation.references import figure_eight
 from ..simulation.rollout import BACKENDS, DEFAULT_CHUNK
 from ..simulation.reference_checks import TILT_LIMIT
 from ..simulation.scenario import MAX_SUBSTEPS, Scenario
+from ..simulation.sensors import MAX_EVERY, MAX_LATENCY, SensorChannel, SensorModel
 
 #: The library's defaults, the one place the paper's numbers are written.
 _FIGURE_EIGHT = defaults(figure_eight)
 _WIND = defaults(WindModel)
 _SCENARIO = defaults(Scenario)
+_CHANNEL = defaults(SensorChannel)
+_SENSORS = defaults(SensorModel)
 
 __all__ = [
     "DisturbanceSpec",
@@ -53,6 +62,8 @@ __all__ = [
     "PublishedSpec",
     "ReferenceSpec",
     "ScenarioSpec",
+    "SensorChannelSpec",
+    "SensorsSpec",
     "SimulationSpec",
     "StepSpec",
     "StudySpec",
@@ -114,6 +125,49 @@ class ExpressionsSpec(Frozen):
     psi: str | Real = "0"
 
 
+def _axes(nonnegative: bool):
+    """A validator: a number (the same for the 3 axes) or a list of 3 finite numbers -> 3 floats."""
+    kind = "non-negative finite number" if nonnegative else "finite number"
+
+    def number(v: Any) -> bool:
+        return (isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(float(v))
+                and (not nonnegative or float(v) >= 0))
+
+    def check(value: Any) -> tuple[float, float, float]:
+        items = [value] * 3 if isinstance(value, numbers.Real) and not isinstance(value, bool) else value
+        if not isinstance(items, (list, tuple)) or len(items) != 3 or not all(number(v) for v in items):
+            raise PydanticCustomError("not_axes", f"expected a {kind} or a list of 3, found {{found}}",
+                                      {"found": found(value)})
+        return tuple(float(v) + 0.0 for v in items)
+
+    return BeforeValidator(check)
+
+
+class SensorChannelSpec(Frozen):
+    """One measured group of :class:`workbench.simulation.sensors.SensorChannel`."""
+
+    sigma: Annotated[tuple[float, float, float], _axes(True)] = Field(
+        default=_CHANNEL["sigma"], description="white-noise standard deviation per axis, the group's unit")
+    bias: Annotated[tuple[float, float, float], _axes(False)] = Field(
+        default=_CHANNEL["bias"], description="constant bias per axis, the group's unit")
+    latency: Annotated[StrictInt, Field(ge=0, le=MAX_LATENCY)] = Field(
+        default=_CHANNEL["latency"], description=f"samples between reading and use, 0..{MAX_LATENCY}")
+    every: Annotated[StrictInt, Field(ge=1, le=MAX_EVERY)] = Field(
+        default=_CHANNEL["every"], description=f"read every this many samples, held between, 1..{MAX_EVERY}")
+
+
+class SensorsSpec(Frozen):
+    """The sensors and timing of the controller (:class:`workbench.simulation.sensors.SensorModel`)."""
+
+    position: SensorChannelSpec = Field(default_factory=SensorChannelSpec)
+    velocity: SensorChannelSpec = Field(default_factory=SensorChannelSpec)
+    attitude: SensorChannelSpec = Field(default_factory=SensorChannelSpec)
+    body_rates: SensorChannelSpec = Field(default_factory=SensorChannelSpec)
+    computation_delay: Annotated[StrictInt, Field(ge=0, le=1)] = Field(
+        default=_SENSORS["computation_delay"], description="0: the command of sample k is applied at k; 1: at k + 1")
+    seed: Seed = Field(default=_SENSORS["seed"], description="seed of the sensor noise, 0 <= seed < 2**63")
+
+
 ReferenceSpec = Annotated[
     FigureEightSpec | HoverSpec | StepSpec | ExpressionsSpec, Field(discriminator="type")
 ]
@@ -157,6 +211,7 @@ class ScenarioSpec(Frozen):
     reference: ReferenceSpec = Field(default_factory=lambda: FigureEightSpec(type="figure_eight"))
     disturbances: DisturbanceSpec = Field(default_factory=DisturbanceSpec)
     wind: WindSpec = Field(default_factory=WindSpec)
+    sensors: SensorsSpec = Field(default_factory=SensorsSpec)
 
 
 class MetricsSpec(Frozen):
