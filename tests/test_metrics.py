@@ -254,6 +254,12 @@ FLAT_COLUMNS = [
     "saturation_fraction_col [-]", "saturation_fraction_lon [-]", "saturation_fraction_lat [-]",
     "saturation_fraction_ped [-]",
     "samples [-]", "duration [s]", "diverged", "divergence_time [s]", "divergence_reason",
+    # the actuation indices (docs/actuation.md), per command
+    *(f"{name}_{c} [{unit}]" for name, unit in (("rms_rate", "rad/s"), ("total_variation", "rad/s"),
+                                                ("at_amplitude_limit", "-"), ("at_rate_limit", "-"),
+                                                ("high_frequency_power", "-"), ("high_frequency_cutoff", "Hz"))
+      for c in ("col", "lon", "lat", "ped")),
+    "actuation", "actuation_detail",
 ]
 
 

@@ -39,7 +39,8 @@ def _coloured_fraction(img) -> float:
     return float(np.mean(rgb.max(axis=-1) - rgb.min(axis=-1) > COLOURED_SPREAD))
 
 
-FIGURE_KEYS = ("wind", "trajectory_3d", "position", "position_error", "velocity", "angles", "rates", "inputs")
+FIGURE_KEYS = ("wind", "trajectory_3d", "position", "position_error", "velocity", "angles", "rates", "inputs",
+               "actuation")
 
 
 class _Collector(HTMLParser):
@@ -368,7 +369,27 @@ def test_figures_show_the_results(demo):
         (F.fig_rates, lambda r: np.degrees(r.rates), None),
         (F.fig_inputs, lambda r: r.u, None),
     ]
-    checked = {F.fig_wind, F.fig_trajectory_3d, F.fig_position_error} | {fn for fn, _, _ in timeplots}
+    # the actuation figure (tests/test_actuation.py checks its construction on a sine): per
+    # command the zoomed commands and their spectra of every run, the chattering one flagged
+    fig = F.fig_actuation(runs)
+    axes = np.array(fig.axes).reshape(4, 2)
+    for e in runs:
+        t, u, f, amp, _ = F.actuation_window(e)
+        name = e.name + (f" ({e.metrics.actuation})" if e.metrics.actuation != "ok" else "") + \
+            (" (no sample in the window)" if t.size == 0 else "")
+        start = e.metrics.window_start
+        keep = (e.result.t[:-1] >= start - 1e-12) & (e.result.t[:-1] < start + F.ACTUATION_ZOOM - 1e-12)
+        if not e.diverged:
+            np.testing.assert_array_equal(u, e.result.u[keep], err_msg=e.name)
+        for i in range(4):
+            (line,) = [ln for ln in axes[i, 0].lines if ln.get_label() == name]
+            np.testing.assert_array_equal(line.get_ydata(), u[:, i], err_msg=name)
+            (spec,) = [ln for ln in axes[i, 1].lines if ln.get_label() == name]
+            np.testing.assert_array_equal(spec.get_xdata(), f, err_msg=name)
+    assert "first_order_output_ism (chattering)" in [ln.get_label() for ln in axes[0, 0].lines]
+    plt.close(fig)
+
+    checked = {F.fig_wind, F.fig_trajectory_3d, F.fig_position_error, F.fig_actuation} | {fn for fn, _, _ in timeplots}
     assert checked == {fn for _, _, fn in F.FIGURES}  # a new figure of the report needs its check here
     for fn, data, ref in timeplots:
         fig = fn(runs)

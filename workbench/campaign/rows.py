@@ -22,7 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import signals as sig
 from ..errors import ConfigError
+from ..simulation.metrics import ACTUATION_FIELDS
 from .sampling import Sample
 
 __all__ = [
@@ -39,14 +41,23 @@ __all__ = [
 ]
 
 
+#: The actuation columns (docs/actuation.md): per command (``rms_rate_col``, ...) every
+#: index of :data:`workbench.simulation.metrics.ACTUATION_FIELDS` but the cut-off, the verdict
+#: and its detail. Empty in failed and infrastructure rows.
+ACTUATION_ROW_FIELDS = (*(f"{name}_{c}" for name in ACTUATION_FIELDS if name != "high_frequency_cutoff"
+                          for c in sig.COMMAND.names), "actuation", "actuation_detail")
 #: Columns of ``samples.csv``.
 ROW_FIELDS = (
     "sample", "design", "rms_position_error", "rms_position_error_window", "max_position_error",
     "rms_yaw_error", "rms_control_total", "chattering_total", "diverged", "divergence_time",
-    "divergence_reason", "wind_seed", "mass_factor", "failure",
+    "divergence_reason", "wind_seed", "mass_factor", "failure", *ACTUATION_ROW_FIELDS,
 )
+#: The columns of files written before the actuation columns (read as rows without them).
+_FAILURE_FIELDS = ROW_FIELDS[: ROW_FIELDS.index("failure") + 1]
 #: The columns of files written before the ``failure`` column (read as rows without one).
-_OLD_FIELDS = ROW_FIELDS[:-1]
+_OLD_FIELDS = _FAILURE_FIELDS[:-1]
+#: Headers of earlier versions that are read (and rewritten with every column on resume).
+_EARLIER_FIELDS = (_FAILURE_FIELDS, _OLD_FIELDS)
 
 
 RESULTS = "samples.csv"
@@ -71,6 +82,7 @@ def sample_row(sample: Sample, design: str, metrics) -> dict:
         "wind_seed": sample.wind_seed,
         "mass_factor": sample.factors["mass"],
         "failure": "",
+        **{k: getattr(m, k) for k in ACTUATION_ROW_FIELDS},
     }
 
 
@@ -108,13 +120,16 @@ def _format(v) -> str:
 
 
 _FLOATS = ("rms_position_error", "rms_position_error_window", "max_position_error", "rms_yaw_error",
-           "rms_control_total", "chattering_total", "divergence_time", "mass_factor")
+           "rms_control_total", "chattering_total", "divergence_time", "mass_factor", *ACTUATION_ROW_FIELDS[:-2])
+_TEXTS = ACTUATION_ROW_FIELDS[-2:]
 
 
 def _parse(row: dict, path: Path, line: int) -> dict:
     """One line of the file as a row; ConfigError naming the file, the line and the field otherwise."""
     out = dict(row)
     out.setdefault("failure", "")
+    for k in _TEXTS:  # the verdict and its detail: nothing in a failed row, or in a file of before them
+        out[k] = row.get(k) or None
 
     def bad(field: str, expected: str):
         return ConfigError(f"expected {expected}, found {row.get(field)!r:.40}", file=str(path), key=f"line {line}: {field}")
@@ -176,7 +191,7 @@ def read_rows(path: Path) -> list[dict]:
         reader = csv.DictReader(io.StringIO(text, newline=""))
         if reader.fieldnames is None:
             return []
-        if tuple(reader.fieldnames) not in (ROW_FIELDS, _OLD_FIELDS):
+        if tuple(reader.fieldnames) not in (ROW_FIELDS, *_EARLIER_FIELDS):
             raise ConfigError(f"line 1: expected the columns {', '.join(ROW_FIELDS)}, found {', '.join(reader.fieldnames):.200}",
                               file=str(path))
         rows = []
@@ -201,7 +216,7 @@ class RowWriter:
         if not new:
             with path.open(encoding="utf-8", newline="") as fh:
                 header = next(csv.reader(fh), None)
-            if header is not None and tuple(header) == _OLD_FIELDS:  # a file of before the failure column
+            if header is not None and tuple(header) in _EARLIER_FIELDS:  # a file of before the failure or actuation columns
                 write_sorted(path, read_rows(path), ())
         self._fh = path.open("a", newline="", encoding="utf-8")
         self._w = csv.writer(self._fh)
@@ -228,7 +243,7 @@ def write_sorted(path: Path, rows: list[dict], order: Sequence[str]) -> None:
         w = csv.writer(fh)
         w.writerow(ROW_FIELDS)
         for r in rows:
-            w.writerow([_format(r[k]) for k in ROW_FIELDS])
+            w.writerow([_format(r.get(k)) for k in ROW_FIELDS])  # rows of an earlier file lack the newer columns
     os.replace(tmp, path)
 
 

@@ -15,8 +15,9 @@ from matplotlib import cycler
 from matplotlib.figure import Figure
 
 from .. import signals as sig
+from ..simulation.metrics import amplitude_spectrum, default_window_start, high_frequency_cutoff
 
-__all__ = ["FIGURES", "figure_png"]
+__all__ = ["FIGURES", "actuation_window", "fig_actuation", "figure_png"]
 
 #: One colour and line style per design, in the study's order: ten colours (tab10) and four
 #: dash patterns, so 8 designs (the demo study) or more stay told apart when lines overlap.
@@ -181,6 +182,71 @@ def fig_inputs(runs):
     return _timeplot(runs, "Control inputs (cf. Fig. 8)", ["col", "lon", "lat", "ped"], get, None, " (rad)")
 
 
+#: Length of the zoomed time window of :func:`fig_actuation`, s (chattering is at kHz).
+ACTUATION_ZOOM = 0.5
+
+
+def actuation_window(run):
+    """What :func:`fig_actuation` shows of one run: ``(t, u, f, amplitude, cutoff_hz)``, the
+    commands over ``[window_start, window_start + ACTUATION_ZOOM)`` (before any divergence)
+    and the amplitude spectrum of the commands over the whole metrics window
+    (:func:`workbench.simulation.metrics.amplitude_spectrum`, the zero frequency left out);
+    empty arrays when the window holds fewer than two commands. ``window_start`` is the
+    run's Metrics' when it has them, else the default rule of the metrics."""
+    res = run.result
+    u_all = np.asarray(res.u, dtype=float)
+    t, u = _cut(res, u_all, np.asarray(res.t))
+    metrics = getattr(run, "metrics", None)
+    start = metrics.window_start if metrics is not None else default_window_start(np.asarray(res.t))
+    settings = getattr(res, "settings", None) or {}
+    ts = float(settings["sample_time"]) if "sample_time" in settings else float(res.t[1] - res.t[0])
+    cut = high_frequency_cutoff(res)
+    w = t >= start - 1e-12
+    if np.count_nonzero(w) < 2:
+        empty = np.zeros((0, 4))
+        return np.zeros(0), empty, np.zeros(0), empty, cut
+    tw, uw = t[w], u[w]
+    f, amp = amplitude_spectrum(uw, ts)
+    zoom = tw < tw[0] + ACTUATION_ZOOM - 1e-12
+    return tw[zoom], uw[zoom], f[1:], amp[1:], cut
+
+
+def fig_actuation(runs):
+    """Actuator usage: per command (rows) the commands of every design over a zoomed window
+    of ``ACTUATION_ZOOM`` s from the metrics window's start (left), and their amplitude
+    spectra over the window (right, log-log) with the high-frequency cut-off of the
+    actuation verdict marked (docs/actuation.md)."""
+    runs = _runs_with_results(runs)
+    names = sig.COMMAND.names
+    fig = Figure(figsize=(11, 1.2 + 2.0 * len(names)), layout="constrained")
+    axes = fig.subplots(len(names), 2, squeeze=False)
+    _styled(axes[:, 0])
+    _styled(axes[:, 1])
+    cutoffs = set()
+    for run in runs:
+        t, u, f, amp, cut = actuation_window(run)
+        cutoffs.add(tuple(cut))
+        verdict = getattr(getattr(run, "metrics", None), "actuation", None)
+        label = run.name + (f" ({verdict})" if verdict not in (None, "ok") else "") + \
+            (" (no sample in the window)" if t.size == 0 else "")
+        for i in range(len(names)):
+            axes[i, 0].plot(t, u[:, i], lw=0.8, label=label)
+            axes[i, 1].loglog(f, np.maximum(amp[:, i], 1e-300) if f.size else amp[:, i], lw=0.6, label=label)
+    for i, lab in enumerate(names):
+        for k, cut in enumerate(sorted(cutoffs)):
+            axes[i, 1].axvline(cut[i], color="k", ls=":", lw=1.0, label="cut-off" if k == 0 else None)
+        axes[i, 0].set_ylabel(f"{lab} (rad)")
+        axes[i, 1].set_ylabel(f"|{lab}| (rad)")
+        for ax in axes[i]:
+            ax.grid(alpha=0.3, which="both")
+    axes[0, 0].set_title(f"Commands, {ACTUATION_ZOOM:g} s from the window's start")
+    axes[0, 1].set_title("Amplitude spectrum over the window (cut-off dotted)")
+    axes[-1, 0].set_xlabel("t (s)")
+    axes[-1, 1].set_xlabel("f (Hz)")
+    _legend_outside(fig, axes[0, 1])
+    return fig
+
+
 #: (key, caption, function): the figures of the report, in order.
 FIGURES = (
     ("wind", "Wind disturbance d_wind (Fig. 2)", fig_wind),
@@ -191,6 +257,8 @@ FIGURES = (
     ("angles", "Euler angles (Fig. 6)", fig_angles),
     ("rates", "Angular rates (Fig. 7)", fig_rates),
     ("inputs", "Control inputs (Fig. 8)", fig_inputs),
+    ("actuation", "Actuator usage: commands zoomed after the transient and their amplitude spectra, "
+                  "with the high-frequency cut-off of the actuation verdict", fig_actuation),
 )
 
 

@@ -12,6 +12,8 @@ from pathlib import Path
 
 from ..campaign.summary import CampaignResult
 from ..errors import ConfigError
+from .. import signals as sig
+from ..simulation.metrics import ACTUATION_FIELDS
 from ..study.loading import Study
 from ..study.run import StudyResult
 from .environment import ENVIRONMENT, package_version
@@ -19,8 +21,13 @@ from .figures import FIGURES, figure_png
 from .paths import shown_path
 from .robustness import robustness_context
 
-__all__ = ["Report", "write_study_report"]
+__all__ = ["ACTUATION_COLUMNS", "Report", "rank_designs", "write_study_report"]
 
+#: The actuation columns of metrics.csv (after ``table2_rms``: the columns before them are
+#: those of the files written before them) and of the metrics table: per command every
+#: index of docs/actuation.md (``rms_rate_col`` ...), then the verdict and its detail.
+ACTUATION_COLUMNS = (*(f"{name}_{c}" for name in ACTUATION_FIELDS for c in sig.COMMAND.names), "actuation",
+                     "actuation_detail")
 
 
 @dataclass(frozen=True)
@@ -61,6 +68,15 @@ def _scenario_rows(study: Study) -> list[tuple[str, str]]:
     return rows
 
 
+def _actuation_values(metrics) -> list:
+    """The :data:`ACTUATION_COLUMNS` of one design's Metrics (None each without metrics)."""
+    return [None if metrics is None else getattr(metrics, c) for c in ACTUATION_COLUMNS]
+
+
+def _values(m: dict, metrics, keys) -> list:
+    return [m.get(k) if k in m else (None if metrics is None else getattr(metrics, k)) for k in keys]
+
+
 def _metric_units(metrics) -> dict[str, str]:
     """The unit of each scalar index, as :meth:`Metrics.flat` names it (``"rms_position_error [m]"``)."""
     units: dict[str, str] = {}
@@ -71,6 +87,22 @@ def _metric_units(metrics) -> dict[str, str]:
                 if sep and unit.endswith("]"):
                     units.setdefault(key, unit[:-1])
     return units
+
+
+def rank_designs(runs) -> dict[str, int]:
+    """The rank of each design with a result (1 = best), by the RMS after the transient
+    (``rms_position_error_window``; the full-run RMS where the window is empty): designs
+    whose ``actuation`` is "ok" first, then the "saturated" or "chattering" ones, then the
+    diverged ones. A failed design has no rank. A design that tracks best by commanding
+    what no servo follows is therefore never ranked above one that does not."""
+    def key(item):
+        i, run = item
+        m = run.metrics
+        rms = m.rms_position_error_window if math.isfinite(m.rms_position_error_window) else m.rms_position_error
+        return (bool(m.diverged), m.actuation != "ok", rms if math.isfinite(rms) else math.inf, i)
+
+    ranked = sorted(((i, r) for i, r in enumerate(runs) if r.metrics is not None), key=key)
+    return {run.name: k for k, (_, run) in enumerate(ranked, 1)}
 
 
 def write_study_report(study_result: StudyResult, out_dir: str | Path, *, series_every: int = 10,
@@ -118,9 +150,11 @@ def write_study_report(study_result: StudyResult, out_dir: str | Path, *, series
     metrics_csv = out / "metrics.csv"
     with metrics_csv.open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["design", *keys, "table2_rms"])
-        for name, m in metric_dicts:
-            w.writerow([name, *[m.get(k) for k in keys], table2.get(name)])
+        w.writerow(["design", *keys, "table2_rms", *ACTUATION_COLUMNS])
+        for (name, m), run in zip(metric_dicts, runs):
+            w.writerow([name, *[m.get(k) for k in keys], table2.get(name), *_actuation_values(run.metrics)])
+    table_keys = [*keys, *ACTUATION_COLUMNS[:-1]]  # the detail is shown in the RMS table
+    ranks = rank_designs(runs)
 
     rms_rows = []
     for run in runs:
@@ -141,6 +175,9 @@ def write_study_report(study_result: StudyResult, out_dir: str | Path, *, series
                 yaw_rms=_fmt(m.get("rms_yaw_error")),
                 diverged=bool(run.result is not None and run.result.diverged) or bool(run.error),
                 status=status,
+                rank=ranks.get(run.name),
+                actuation=m.get("actuation") or "-",
+                actuation_detail=m.get("actuation_detail") or "",
             )
         )
 
@@ -170,8 +207,9 @@ def write_study_report(study_result: StudyResult, out_dir: str | Path, *, series
             "(docs/paper-notes.md#open-literal-model), not tuned to reproduce it; the paper gives neither its final time, its sample "
             "time nor its wind realisation."
         ),
-        metric_header=[("design", None), *((k, units.get(k)) for k in keys)],
-        metric_rows=[[name, *[_fmt(m.get(k)) for k in keys]] for name, m in metric_dicts],
+        metric_header=[("design", None), *((k, units.get(k)) for k in table_keys)],
+        metric_rows=[[name, *[_fmt(v) for v in _values(m, run.metrics, table_keys)]]
+                     for (name, m), run in zip(metric_dicts, runs)],
         verifications=verifications,
         figures=figures,
         files=["metrics.csv"] + [f"series/{p.name}" for p in series],

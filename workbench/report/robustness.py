@@ -52,6 +52,7 @@ def robustness_context(campaign: CampaignResult) -> dict:
             pct=[_f(s.percentiles[f"p{q}"]) for q in (5, 25, 50, 75, 95)],
             examples=", ".join(str(i) for i in s.failure_ids[:8]) + (" ..." if len(s.failure_ids) > 8 else ""),
             reason=fails[0]["divergence_reason"] if fails else "",
+            actuation=s.actuation_text, flagged=s.actuation != "ok",
         ))
     mc = campaign.study.spec.montecarlo
     pert = {k: v for k, v in mc.perturbations.model_dump().items() if v}

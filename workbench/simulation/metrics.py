@@ -16,6 +16,13 @@ RMS per channel and of ||u_c||, the *chattering index* mean_k |u_k - u_{k-1}| pe
 fraction of samples at an actuator limit (0 when the airframe has no limits, as the
 paper's).
 
+Actuation indices (docs/actuation.md), per command over the window ``t_k >= window_start``:
+the RMS of the rate (u_k - u_{k-1})/Ts, the total variation sum |u_k - u_{k-1}| per second,
+the fraction of samples at an amplitude limit and at a rate limit, and the fraction of the
+command's variance above its servo bandwidth (a periodogram); from them the verdict
+``actuation`` ("ok", "saturated" or "chattering") with ``actuation_detail`` saying which
+command and what number.
+
 A diverged run is measured on its samples before the divergence sample only, and the
 metrics carry the flag, the time and the reason.
 
@@ -34,7 +41,39 @@ import numpy as np
 from ..model.helicopter import COMMAND_NAMES
 from ..notebook import html_fields
 
-__all__ = ["Metrics", "compute_metrics"]
+__all__ = [
+    "CHATTERING_HIGH_FREQUENCY",
+    "CHATTERING_VARIATION",
+    "DEFAULT_COMMAND_RANGE",
+    "DEFAULT_CUTOFF_HZ",
+    "Metrics",
+    "RATE_TOLERANCE",
+    "SATURATED_FRACTION",
+    "actuation_indices",
+    "amplitude_spectrum",
+    "compute_metrics",
+    "default_window_start",
+    "high_frequency_cutoff",
+]
+
+#: Cut-off of ``high_frequency_power`` where the servo bandwidth of a command is not known,
+#: Hz. An assumption (the paper models no actuator): the order of a small helicopter's
+#: servo bandwidth. The paper study's verdicts do not depend on it between 5 and 20 Hz
+#: (docs/actuation.md).
+DEFAULT_CUTOFF_HZ = 10.0
+#: The range of a command without amplitude limits, rad, that scales the total variation.
+#: An assumption: about the full throw of a small helicopter's swashplate or tail pitch.
+DEFAULT_COMMAND_RANGE = 1.0
+#: Chattering: a command with more than this fraction of its variance above the cut-off ...
+CHATTERING_HIGH_FREQUENCY = 0.1
+#: ... and a total variation above this many command ranges per second (a full-range
+#: square wave of 50 Hz). Both measured on the paper study (docs/actuation.md).
+CHATTERING_VARIATION = 100.0
+#: Saturated: a command at an amplitude or a rate limit for more than this fraction of the window.
+SATURATED_FRACTION = 0.05
+#: A sample is at its rate limit R when |rate| >= R (1 - RATE_TOLERANCE): the rounding of a
+#: difference of two samples, eps |u| / Ts, is below 1e-9 R for |u| < 1e3 rad at Ts = 1 ms.
+RATE_TOLERANCE = 1e-6
 
 
 #: Unit of each index of :class:`Metrics` (commands u_c are angles, rad; Sec. 2).
@@ -44,7 +83,13 @@ _UNITS = {
     "rms_yaw_error": "rad", "max_yaw_error": "rad", "rms_control": "rad", "rms_control_total": "rad",
     "chattering": "rad", "chattering_total": "rad", "saturation_fraction": "-", "samples": "-",
     "duration": "s", "divergence_time": "s",
+    "rms_rate": "rad/s", "total_variation": "rad/s", "at_amplitude_limit": "-", "at_rate_limit": "-",
+    "high_frequency_power": "-", "high_frequency_cutoff": "Hz",
 }
+
+#: The per-command actuation indices (tuples of 4, one per command), in field order.
+ACTUATION_FIELDS = ("rms_rate", "total_variation", "at_amplitude_limit", "at_rate_limit",
+                    "high_frequency_power", "high_frequency_cutoff")
 
 
 def _number(v) -> str:
@@ -89,6 +134,26 @@ class Metrics:
     diverged : bool
     divergence_time : float or None
     divergence_reason : str or None
+    rms_rate : tuple of 4 floats
+        Over the window: RMS of the backward difference (u_k - u_{k-1}) / Ts, rad/s.
+    total_variation : tuple of 4 floats
+        Over the window: sum |u_k - u_{k-1}| per second of window, rad/s.
+    at_amplitude_limit : tuple of 4 floats
+        Over the window: fraction of samples at an amplitude limit (the rule of
+        ``saturation_fraction``); 0 without limits.
+    at_rate_limit : tuple of 4 floats
+        Over the window: fraction of rates with |rate| >= R (1 - RATE_TOLERANCE) for the
+        command's rate limit R; 0 without one.
+    high_frequency_power : tuple of 4 floats
+        Over the window: fraction of the command's variance (mean removed) above
+        ``high_frequency_cutoff`` (periodogram, boxcar window).
+    high_frequency_cutoff : tuple of 4 floats
+        The servo bandwidth of each command, Hz, or :data:`DEFAULT_CUTOFF_HZ`.
+    actuation : str
+        "chattering", "saturated" or "ok" (thresholds in docs/actuation.md); "ok" also when
+        the window holds fewer than two commands (then the indices are NaN, the detail says so).
+    actuation_detail : str
+        Which command and what number decided the verdict.
     """
 
     design: str
@@ -110,6 +175,14 @@ class Metrics:
     diverged: bool
     divergence_time: float | None
     divergence_reason: str | None
+    rms_rate: tuple[float, float, float, float]
+    total_variation: tuple[float, float, float, float]
+    at_amplitude_limit: tuple[float, float, float, float]
+    at_rate_limit: tuple[float, float, float, float]
+    high_frequency_power: tuple[float, float, float, float]
+    high_frequency_cutoff: tuple[float, float, float, float]
+    actuation: str
+    actuation_detail: str
 
     command_names = COMMAND_NAMES
 
@@ -166,6 +239,138 @@ class Metrics:
                            caption="Metrics")
 
 
+def _per_command(name: str, i: int) -> property:
+    return property(lambda self: getattr(self, name)[i], doc=f"``{name}[{i}]`` ({COMMAND_NAMES[i]}), {_UNITS[name]}")
+
+
+# The actuation indices per command as attributes named as their columns (``rms_rate_ped``),
+# the names of metrics.csv and of the campaign's samples.csv.
+for _name in ACTUATION_FIELDS:
+    for _i, _c in enumerate(COMMAND_NAMES):
+        setattr(Metrics, f"{_name}_{_c}", _per_command(_name, _i))
+del _name, _i, _c
+
+
+def default_window_start(t) -> float:
+    """The default start of the metrics window: 10 s, or 0 for runs of 10 s or less."""
+    return 10.0 if t[-1] > 10.0 else 0.0
+
+
+def high_frequency_cutoff(result) -> np.ndarray:
+    """The cut-off of ``high_frequency_power`` per command, Hz: the servo bandwidth
+    (``result.actuator_bandwidth`` / 2 pi) where it is known and positive, else
+    :data:`DEFAULT_CUTOFF_HZ`."""
+    bw = getattr(result, "actuator_bandwidth", None)
+    out = np.full(4, DEFAULT_CUTOFF_HZ)
+    if bw is not None:
+        hz = np.asarray(bw, float).reshape(4) / (2.0 * math.pi)
+        known = np.isfinite(hz) & (hz > 0)
+        out[known] = hz[known]
+    return out
+
+
+def amplitude_spectrum(u, sample_time: float) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided amplitude spectrum of commands ``u`` (K, m) sampled at ``sample_time``, mean
+    removed: frequencies (Hz) and amplitudes (rad; a sine of amplitude A on a bin shows A),
+    ``sqrt(2 P)`` of :func:`scipy.signal.periodogram` with ``scaling="spectrum"``."""
+    # scipy.signal is imported on first use (start-up time of every campaign worker)
+    from scipy.signal import periodogram
+
+    f, p = periodogram(np.asarray(u, float), fs=1.0 / sample_time, window="boxcar", detrend="constant",
+                       scaling="spectrum", axis=0)
+    return f, np.sqrt(2.0 * p)
+
+
+def actuation_indices(u, sample_time: float, *, lower=None, upper=None, rate_limit=None,
+                      cutoff_hz=None) -> dict:
+    """The per-command actuation indices of commands ``u`` (K, 4) held over periods of
+    ``sample_time`` (the samples of the metrics window), and the verdict.
+
+    Parameters
+    ----------
+    u : array (K, 4)
+    sample_time : float
+        Ts, s.
+    lower, upper : array (4,), optional
+        Amplitude limits (the ``saturation_fraction`` rule: within 1e-12 relative).
+    rate_limit : array (4,), optional
+        Rate limits, rad/s (inf where none).
+    cutoff_hz : array (4,), optional
+        High-frequency cut-off per command, Hz (default :data:`DEFAULT_CUTOFF_HZ`).
+
+    Returns
+    -------
+    dict
+        The :data:`ACTUATION_FIELDS` (tuples of 4; NaN when fewer than two samples),
+        ``actuation`` and ``actuation_detail``.
+
+    Notes
+    -----
+    ``high_frequency_power`` is the periodogram (:func:`scipy.signal.periodogram`, boxcar
+    window, mean removed) summed above the cut-off over its sum: by Parseval the sum of a
+    boxcar periodogram is the variance exactly, so the ratio is a fraction of the variance;
+    Welch's averaging would trade this for a smoother estimate and a coarser frequency grid
+    (its segments), which the index does not need.
+    """
+    u = np.asarray(u, float).reshape(-1, 4)
+    ts = float(sample_time)
+    cut = np.full(4, DEFAULT_CUTOFF_HZ) if cutoff_hz is None else np.asarray(cutoff_hz, float).reshape(4)
+    nan4 = (math.nan,) * 4
+    if u.shape[0] < 2:
+        return dict(rms_rate=nan4, total_variation=nan4, at_amplitude_limit=nan4, at_rate_limit=nan4,
+                    high_frequency_power=nan4, high_frequency_cutoff=tuple(float(c) for c in cut),
+                    actuation="ok", actuation_detail="not measured: fewer than two commands in the window")
+    du = np.diff(u, axis=0)
+    rate = du / ts
+    rms_rate = np.sqrt(np.mean(rate**2, axis=0))
+    tv = np.sum(np.abs(du), axis=0) / (du.shape[0] * ts)
+    span = np.full(4, DEFAULT_COMMAND_RANGE)
+    if lower is not None and upper is not None:
+        lo = np.asarray(lower, float).reshape(4)
+        hi = np.asarray(upper, float).reshape(4)
+        tol = 1e-12 * np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi)))
+        at_amp = ((u <= lo + tol) | (u >= hi - tol)).mean(axis=0)
+        finite = np.isfinite(hi - lo) & (hi > lo)
+        span[finite] = (hi - lo)[finite]
+    else:
+        at_amp = np.zeros(4)
+    at_rate = np.zeros(4)
+    if rate_limit is not None:
+        r = np.asarray(rate_limit, float).reshape(4)
+        limited = np.isfinite(r)
+        at_rate[limited] = (np.abs(rate[:, limited]) >= r[limited] * (1.0 - RATE_TOLERANCE)).mean(axis=0)
+    # scipy.signal is imported on first use (start-up time of every campaign worker)
+    from scipy.signal import periodogram
+
+    f, p = periodogram(u, fs=1.0 / ts, window="boxcar", detrend="constant", scaling="density", axis=0)
+    total = p.sum(axis=0)
+    above = np.array([p[f > cut[i], i].sum() for i in range(4)])
+    hf = np.divide(above, total, out=np.zeros(4), where=total > 0)
+    verdict, detail = _verdict(hf, tv / span, at_amp, at_rate, cut, tv, span)
+    tup = lambda a: tuple(float(v) for v in a)
+    return dict(rms_rate=tup(rms_rate), total_variation=tup(tv), at_amplitude_limit=tup(at_amp),
+                at_rate_limit=tup(at_rate), high_frequency_power=tup(hf), high_frequency_cutoff=tup(cut),
+                actuation=verdict, actuation_detail=detail)
+
+
+def _verdict(hf, swings, at_amp, at_rate, cut, tv, span) -> tuple[str, str]:
+    """Chattering wins over saturated, saturated over ok (thresholds: the module constants)."""
+    names = COMMAND_NAMES
+    chat = [i for i in range(4) if hf[i] > CHATTERING_HIGH_FREQUENCY and swings[i] > CHATTERING_VARIATION]
+    if chat:
+        i = max(chat, key=lambda k: swings[k])
+        return "chattering", (f"{names[i]}: {100 * hf[i]:.3g} % of the variance above {cut[i]:.3g} Hz, total "
+                              f"variation {tv[i]:.3g} rad/s = {swings[i]:.3g} ranges of {span[i]:.3g} rad per s")
+    limit = np.maximum(at_amp, at_rate)
+    sat = [i for i in range(4) if limit[i] > SATURATED_FRACTION]
+    if sat:
+        i = max(sat, key=lambda k: limit[k])
+        which = "amplitude" if at_amp[i] >= at_rate[i] else "rate"
+        return "saturated", f"{names[i]}: at its {which} limit {100 * limit[i]:.3g} % of the window"
+    i = int(np.argmax(hf))
+    return "ok", f"largest high-frequency power {names[i]} {100 * hf[i]:.3g} %, at a limit at most {100 * limit.max():.3g} %"
+
+
 def _rms(a: np.ndarray, axis=None) -> float | np.ndarray:
     if a.size == 0:
         return math.nan if axis is None else np.full(a.shape[1], math.nan)
@@ -191,7 +396,7 @@ def compute_metrics(result, *, window_start: float | None = None) -> Metrics:
     """
     t = np.asarray(result.t)
     if window_start is None:
-        window_start = 10.0 if t[-1] > 10.0 else 0.0
+        window_start = default_window_start(t)
     window_start = float(window_start)
     n_valid = result.valid_samples  # plant samples 0..n_valid-1 are before the divergence
     e = result.position_error[:n_valid]
@@ -215,6 +420,13 @@ def compute_metrics(result, *, window_start: float | None = None) -> Metrics:
         sat = tuple(float(v) for v in at.mean(axis=0))
     else:
         sat = (0.0, 0.0, 0.0, 0.0)
+    settings = getattr(result, "settings", None) or {}
+    ts = float(settings["sample_time"]) if "sample_time" in settings else float(t[1] - t[0])
+    act = actuation_indices(u[in_window[: u.shape[0]]], ts, lower=result.actuator_lower, upper=result.actuator_upper,
+                            rate_limit=getattr(result, "actuator_rate_limit", None),
+                            cutoff_hz=high_frequency_cutoff(result))
+    if not np.count_nonzero(in_window[: u.shape[0]]) >= 2:
+        act["actuation_detail"] = f"not measured: fewer than two commands in the window t >= {window_start:g} s"
     return Metrics(
         design=result.design,
         rms_position_error=rms,
@@ -235,4 +447,5 @@ def compute_metrics(result, *, window_start: float | None = None) -> Metrics:
         diverged=bool(result.diverged),
         divergence_time=result.divergence_time,
         divergence_reason=result.divergence_reason,
+        **act,
     )

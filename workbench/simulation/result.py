@@ -100,6 +100,12 @@ class SimResult:
         The controller's internal state at the samples (:attr:`controller_state_names`).
     actuator_lower, actuator_upper : ndarray (4,) or None
         The airframe's command limits, if it has any.
+    actuator_rate_limit : ndarray (4,) or None
+        The command rate limits, rad/s (inf where a command has none); None when the run
+        has no actuator model. Read by the actuation indices of :mod:`.metrics`.
+    actuator_bandwidth : ndarray (4,) or None
+        The servo bandwidths, rad/s (NaN where unknown); None when the run has no actuator
+        model. Its Hz value is the high-frequency cut-off of :mod:`.metrics`.
     timing : dict
         Seconds: ``prepare`` (reference and wind samples, initial state), ``build``
         (building / compiling / loading the Function; ~0 when already built), ``run`` (the
@@ -127,6 +133,8 @@ class SimResult:
     actuator_lower: np.ndarray | None = None
     actuator_upper: np.ndarray | None = None
     timing: dict = field(default_factory=dict)
+    actuator_rate_limit: np.ndarray | None = None
+    actuator_bandwidth: np.ndarray | None = None
 
     command_names = sig.COMMAND.names
 
