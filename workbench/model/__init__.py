@@ -1,6 +1,8 @@
 """The helicopter: its airframe file, its symbolic model and the derived feedback linearization.
 
 - :mod:`~workbench.model.airframe`: the validated airframe YAML (:func:`load_airframe`).
+- :mod:`~workbench.model.actuators`: :class:`ActuatorModel`, the servos between command and rotor
+  (dynamics, rate limits, quantisation, amplitude limits; :meth:`Airframe.actuator_model`).
 - :mod:`~workbench.model.helicopter`: :class:`HeliModel`, Eqs. (1)-(11) and (38) as CasADi
   Functions, numeric and parametric.
 - :mod:`~workbench.model.linearization`: :class:`FeedbackLinearization`, derived by CasADi
@@ -13,6 +15,7 @@ from ..lazy import lazy_exports
 
 #: public name -> the module that defines it, imported on first use (PEP 562)
 _EXPORTS = {
+    "ActuatorModel": "actuators",
     "Airframe": "airframe",
     "AirframeInspection": "inspection",
     "FeedbackLinearization": "linearization",
@@ -23,6 +26,7 @@ _EXPORTS = {
     "inspect_airframe": "inspection",
     "load_airframe": "airframe",
     "reference_vector": "linearization",
+    "ServoChannel": "actuators",
     "write_drift_latex": "latex",
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

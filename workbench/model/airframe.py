@@ -12,7 +12,9 @@ Jiang, Lin & Song (2019), Section 2:
   :math:`u_c = [\\delta_{col}, \\delta_{lon}, \\delta_{lat}, \\delta_{ped}]^T`;
 * ``flapping``, the time constant :math:`\\tau_f` of the flapping (servo-loop)
   dynamics of Eq. (38);
-* ``actuator_limits`` (optional), saturation bounds of the four commands.
+* ``actuator_limits`` (optional), saturation bounds of the four commands;
+* ``actuators`` (optional), per command the servo: first- or second-order dynamics, rate
+  limit, quantisation step (:mod:`workbench.model.actuators`, :meth:`Airframe.actuator_model`).
 
 Every number in the file is checked: finite, of the right type and shape, and
 physically usable by the controller (positive mass, gravity and :math:`\\tau_f`;
@@ -39,10 +41,13 @@ from os import PathLike
 from typing import Annotated, Any, ClassVar
 
 import numpy as np
-from pydantic import AfterValidator, BeforeValidator, Field, PrivateAttr, field_validator, model_validator
+from pydantic import (AfterValidator, BeforeValidator, Field, PrivateAttr, ValidationInfo, field_validator,
+                      model_validator)
 from pydantic_core import PydanticCustomError
 
 from ..config import Frozen, PositiveReal, Real, found, matrix_shape, read_yaml_file, validate
+from .actuators import ActuatorModel, ServoChannel
+from .bounds import BOUNDS, _bounded, _described, _magnitude, _range
 
 __all__ = [
     "Airframe",
@@ -51,6 +56,8 @@ __all__ = [
     "Rotor",
     "Flapping",
     "ActuatorLimits",
+    "Servo",
+    "Actuators",
     "load_airframe",
     "airframe_from_dict",
     "MAX_CONDITION_B2",
@@ -82,63 +89,6 @@ def _ordered(value: tuple[float, float]) -> tuple[float, float]:
             {"lower": repr(lower), "upper": repr(upper)},
         )
     return value
-
-
-#: Physical ranges of the airframe numbers (SI units). They are wide (a 1 g toy to a
-#: heavy-lift helicopter of 56 t is inside), and they keep every product the model forms
-#: (m g, J B u_c, T_m / m, ...) far from overflow: ``mass: 1e308`` would make m g infinite.
-BOUNDS = {
-    "mass": (1e-3, 1e5, "kg", "from a 1 g model to beyond the heaviest helicopter built (56 t)"),
-    "gravity": (0.1, 100.0, "m/s^2", "from a small moon to beyond Jupiter's 24.8 m/s^2"),
-    "inertia": (1e6, "kg m^2", "a heavy-lift rotorcraft is below 1e6 kg m^2"),
-    "Z_w": (1e4, "1/s", "a linkage gain, Table 1 has 0.76 1/s"),
-    "Z_col": (1e6, "m/(rad s^2)", "a linkage gain, Table 1 has 131 m/(rad s^2)"),
-    "omega_coefficient": (1e4, "1/s", "rate damping, Table 1 has at most 48 1/s"),
-    "control_matrix": (1e6, "1/s^2", "control derivatives, Table 1 has at most 1690 1/s^2"),
-    "tau_f": (1e-4, 100.0, "s", "a rotor time constant, Eq. (38) has 0.1 s"),
-    "actuator_limits": (100.0, "rad", "a command angle"),
-}
-
-
-def _range(name: str):
-    """After-validator: ``lower <= value <= upper`` of :data:`BOUNDS` ``[name]``."""
-    lower, upper, unit, reason = BOUNDS[name]
-
-    def check(value: float) -> float:
-        if not lower <= value <= upper:
-            raise PydanticCustomError(
-                "limit_range", "expected a number in [{lo}, {hi}] {unit} ({reason}), found {found}",
-                {"lo": f"{lower:g}", "hi": f"{upper:g}", "unit": unit, "reason": reason, "found": repr(value)},
-            )
-        return value
-
-    return check
-
-
-def _magnitude(name: str):
-    """After-validator: ``|value| <= limit`` of :data:`BOUNDS` ``[name]``."""
-    limit, unit, reason = BOUNDS[name]
-
-    def check(value: float) -> float:
-        if not abs(value) <= limit:
-            raise PydanticCustomError(
-                "limit_magnitude", "expected a number of magnitude <= {limit} {unit} ({reason}), found {found}",
-                {"limit": f"{limit:g}", "unit": unit, "reason": reason, "found": repr(value)},
-            )
-        return value
-
-    return check
-
-
-def _described(name: str) -> str:
-    bound = BOUNDS[name]
-    if len(bound) == 4:
-        return f"in [{bound[0]:g}, {bound[1]:g}] {bound[2]}: {bound[3]}"
-    return f"magnitude <= {bound[0]:g} {bound[1]}: {bound[2]}"
-
-
-def _bounded(name: str):
-    return Annotated[Real, AfterValidator(_magnitude(name))]
 
 
 InertiaEntry = _bounded("inertia")
@@ -268,6 +218,100 @@ class ActuatorLimits(Frozen):
     ped: Limit = Field(description="tail-rotor collective delta_ped bounds [lower, upper] in rad")
 
 
+def _servo_number(name: str):
+    return Annotated[PositiveReal, AfterValidator(_range(name))] | None
+
+
+class Servo(Frozen):
+    """The servo of one command (:class:`~workbench.model.actuators.ServoChannel`).
+
+    At most one of ``time_constant`` (first order) and ``natural_frequency`` (second order,
+    with ``damping``); a ``rate_limit`` needs one of them, because it limits the servo's rate
+    state. Every key is optional: an empty mapping is an ideal actuator.
+    """
+
+    time_constant: _servo_number("time_constant") = Field(
+        default=None, description="time constant tau in s of a first-order servo; " + _described("time_constant"))
+    natural_frequency: _servo_number("natural_frequency") = Field(
+        default=None, description="natural frequency wn in rad/s of a second-order servo (needs damping); "
+        + _described("natural_frequency"))
+    damping: _servo_number("damping") = Field(
+        default=None, validate_default=True,
+        description="damping ratio zeta of the second-order servo (only with natural_frequency); "
+        + _described("damping"))
+    rate_limit: _servo_number("rate_limit") = Field(
+        default=None, validate_default=True,
+        description="largest servo rate R in rad/s (needs time_constant or natural_frequency); "
+        + _described("rate_limit"))
+    quantization: _servo_number("quantization") = Field(
+        default=None, description="quantisation step q of the command in rad; " + _described("quantization"))
+
+    @field_validator("natural_frequency")
+    @classmethod
+    def _one_order(cls, value: float | None, info: ValidationInfo) -> float | None:
+        tau = info.data.get("time_constant")
+        if value is not None and tau is not None:
+            raise PydanticCustomError(
+                "not_both_orders",
+                "expected either time_constant (a first-order servo) or natural_frequency (a "
+                "second-order servo), not both; found time_constant = {tau} and natural_frequency = {wn}",
+                {"tau": repr(tau), "wn": repr(value)},
+            )
+        return value
+
+    @field_validator("damping")
+    @classmethod
+    def _with_frequency(cls, value: float | None, info: ValidationInfo) -> float | None:
+        if "natural_frequency" not in info.data:
+            return value  # natural_frequency itself failed; its error is reported
+        wn = info.data["natural_frequency"]
+        if value is None and wn is not None:
+            raise PydanticCustomError(
+                "not_given_damping",
+                "expected a damping ratio > 0 with natural_frequency = {wn} (a second-order servo), "
+                "found nothing",
+                {"wn": repr(wn)},
+            )
+        if value is not None and wn is None:
+            raise PydanticCustomError(
+                "not_alone_damping",
+                "expected damping only with natural_frequency (the damping of a second-order "
+                "servo), found damping = {zeta} without natural_frequency",
+                {"zeta": repr(value)},
+            )
+        return value
+
+    @field_validator("rate_limit")
+    @classmethod
+    def _with_dynamics(cls, value: float | None, info: ValidationInfo) -> float | None:
+        if value is None or not {"time_constant", "natural_frequency"} <= set(info.data):
+            return value
+        if info.data["time_constant"] is None and info.data["natural_frequency"] is None:
+            raise PydanticCustomError(
+                "not_without_dynamics",
+                "expected time_constant or natural_frequency with rate_limit (the rate limit acts "
+                "on the servo's rate state, which a servo without dynamics has not), found "
+                "rate_limit = {rate} without servo dynamics",
+                {"rate": repr(value)},
+            )
+        return value
+
+    def channel(self, name: str) -> ServoChannel:
+        """This servo as the :class:`~workbench.model.actuators.ServoChannel` of command ``name``."""
+        return ServoChannel(name, rate_limit=self.rate_limit, time_constant=self.time_constant,
+                            natural_frequency=self.natural_frequency, damping=self.damping,
+                            quantization=self.quantization)
+
+
+class Actuators(Frozen):
+    """The servos of the four commands; a command left out is an ideal actuator."""
+
+    col: Servo | None = Field(default=None, description="collective pitch delta_col servo")
+    lon: Servo | None = Field(default=None, description="longitudinal cyclic delta_lon servo")
+    lat: Servo | None = Field(default=None, description="lateral cyclic delta_lat servo")
+    ped: Servo | None = Field(default=None, description="tail-rotor collective delta_ped servo")
+
+
 class Airframe(Frozen):
     """A validated, frozen airframe of the Jiang, Lin & Song (2019) model, Eqs. (1)-(11).
 
@@ -290,6 +334,9 @@ class Airframe(Frozen):
     flapping: Flapping = Field(description="flapping dynamics (Eq. 38)")
     actuator_limits: ActuatorLimits | None = Field(
         default=None, description="optional command bounds [lower, upper] in rad"
+    )
+    actuators: Actuators | None = Field(
+        default=None, description="optional servo per command: dynamics, rate limit, quantisation"
     )
 
     _source: str | None = PrivateAttr(default=None)
@@ -363,6 +410,19 @@ class Airframe(Frozen):
         if self.actuator_limits is None:
             return None
         return np.array([getattr(self.actuator_limits, c)[1] for c in self._COMMANDS], dtype=np.float64)
+
+    def actuator_model(self) -> ActuatorModel:
+        """The :class:`~workbench.model.actuators.ActuatorModel` of this airframe.
+
+        Ideal channels where ``actuators`` says nothing; amplitude limits from
+        ``actuator_limits`` (None when absent).
+        """
+        servos = self.actuators
+        channels = tuple(
+            ServoChannel(c) if servos is None or getattr(servos, c) is None else getattr(servos, c).channel(c)
+            for c in self._COMMANDS
+        )
+        return ActuatorModel(channels, lower=self.actuator_lower, upper=self.actuator_upper)
 
     # -- serialisation ----------------------------------------------------------------
 
