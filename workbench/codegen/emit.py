@@ -268,6 +268,11 @@ def describe(design, *, name: str | None = None) -> dict[str, Any]:
             "lower": [float(v) for v in ctrl.actuator_lower],
             "upper": [float(v) for v in ctrl.actuator_upper],
         },
+        # rad/s per command, null where none (the Function limits the command's change per sample)
+        "rate_limits": None if ctrl.rate_limit is None else [
+            float(v) if np.isfinite(v) else None for v in ctrl.rate_limit
+        ],
+        "anti_windup": "conditional integration" if ctrl.limited and ctrl.anti_windup else None,
         "workbench_version": __version__,
         "casadi_version": ca.__version__,
         "files": {

@@ -9,9 +9,14 @@
 * ``meas``: the measured plant state [P, V, Theta, omega] (12; flapping states are not
   measured, Assumption 2 is full state feedback of the rigid body).
 * ``ref``: the reference vector (18) of :mod:`workbench.model.linearization`.
-* ``u_c``: [col, lon, lat, ped], clipped to the airframe's actuator limits if it has any;
-  then the dynamic extension continues from the thrust of the clipped collective (the
-  sliding-mode integrators are not protected against wind-up: see the issue notes).
+* ``u_c``: [col, lon, lat, ped], clipped to the airframe's amplitude limits if it has any,
+  then moved at most ``rate_limit Ts`` from the previous command if the actuators have rate
+  limits (the previous command is then a controller state, ``u_prev[...]``, starting at the
+  hover trim); the dynamic extension continues from the thrust of the limited collective.
+* anti-windup (docs/design.md#anti-windup): on a sample where a command is at its amplitude
+  or rate limit the integrators of the law that drives it are held (conditional
+  integration: the position law's when col, lon or lat is limited, the yaw law's when ped
+  is), :meth:`~workbench.design.laws.ErrorLaw.held_state`.
 * ``aux``: e_P (12), e_psi (2), s_P, s_psi (the sliding variables, if any), u_P (3), u_psi.
 * ``status``: 0 when the law is defined; 1 when T_m <= T_MIN_FRACTION m g (the decoupling
   map, Eq. 33, divides by T_m); 2 when |cos phi| or |cos theta| < COS_MIN (Eqs. 7, 34).
@@ -29,13 +34,15 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from ..errors import DesignError
 from ..model.linearization import REF_SIZE, FeedbackLinearization
-from ..signals import COL, MEASUREMENT, PHI, THETA_ANGLE, V, aux_names, controller_state_names
+from ..signals import COMMAND, MEASUREMENT, PHI, THETA_ANGLE, V, aux_names, controller_state_names
 from .laws import ErrorLaw
 
 __all__ = ["Controller", "minimum_thrust", "T_MIN_FRACTION", "COS_MIN", "STATUS_OK", "STATUS_THRUST", "STATUS_ATTITUDE"]
 
 T_MIN_FRACTION = 0.05
+COL, LON, LAT, PED = (COMMAND.index(c) for c in ("col", "lon", "lat", "ped"))
 COS_MIN = 1e-3
 STATUS_OK, STATUS_THRUST, STATUS_ATTITUDE = 0, 1, 2
 #: Length of the measurement (:data:`workbench.signals.MEASUREMENT`).
@@ -59,11 +66,33 @@ class Controller:
     sample_time: float
     actuator_lower: np.ndarray | None = field(default=None, compare=False)
     actuator_upper: np.ndarray | None = field(default=None, compare=False)
+    #: Rate limits of the four commands, rad/s (inf where none), or None.
+    rate_limit: np.ndarray | None = field(default=None, compare=False)
+    #: Conditional integration while a command is limited (module docstring).
+    anti_windup: bool = True
+
+    def __post_init__(self):
+        r = self.rate_limit
+        if r is not None:
+            r = np.asarray(r, dtype=float).reshape(-1)
+            if r.size != len(COMMAND) or not np.all(r > 0):
+                raise DesignError(f"rate_limit: expected {len(COMMAND)} numbers > 0 (inf for none), found {r.tolist()}")
+            object.__setattr__(self, "rate_limit", None if np.all(np.isinf(r)) else r)
+        if (self.actuator_lower is None) != (self.actuator_upper is None):
+            raise DesignError("actuator_lower and actuator_upper: give both or neither")
+
+    @property
+    def limited(self) -> bool:
+        """True when the controller limits its commands (amplitude or rate)."""
+        return self.actuator_lower is not None or self.rate_limit is not None
 
     # ------------------------------------------------------------------ layout
     @property
     def state_names(self) -> tuple[str, ...]:
-        return controller_state_names(self.position_law.state_names, self.yaw_law.state_names)
+        names = controller_state_names(self.position_law.state_names, self.yaw_law.state_names)
+        if self.rate_limit is not None:
+            names += tuple(f"u_prev[{c}]" for c in COMMAND.names)
+        return names
 
     @property
     def n_state(self) -> int:
@@ -76,9 +105,10 @@ class Controller:
     def initial_state(self) -> np.ndarray:
         """Hover: T_m = m g, T_m' = 0, not started, law states zero (docs/paper-notes.md#open-initial-state)."""
         af = self.linearization.model.airframe
-        return np.concatenate(
-            [[af.mass * af.gravity, 0.0, 0.0], self.position_law.initial_state(), self.yaw_law.initial_state()]
-        )
+        parts = [[af.mass * af.gravity, 0.0, 0.0], self.position_law.initial_state(), self.yaw_law.initial_state()]
+        if self.rate_limit is not None:
+            parts.append(self.linearization.hover_trim().commands)
+        return np.concatenate(parts)
 
     # ------------------------------------------------------------------ the Function
     @cached_property
@@ -93,7 +123,8 @@ class Controller:
         T, Td, started = state[0], state[1], state[2]
         first = 1 - started
         nP = len(self.position_law.state_names)
-        sP, sY = state[3 : 3 + nP], state[3 + nP :]
+        nY = len(self.yaw_law.state_names)
+        sP, sY = state[3 : 3 + nP], state[3 + nP : 3 + nP + nY]
 
         xi = ca.vertcat(meas, T, Td)
         e_P, e_psi = lin.error_coordinates(xi, ref)
@@ -106,11 +137,28 @@ class Controller:
         u_c = lin.commands_from_transition(meas, T, v)
         Tdd = v[3]
         T_now = T
+        limited = ca.DM.zeros(len(COMMAND))
+        tail = []
         if self.actuator_lower is not None:
-            u_c = ca.fmin(ca.fmax(u_c, ca.DM(self.actuator_lower)), ca.DM(self.actuator_upper))
-            # the extension integrates the thrust the clipped collective really makes
+            u_amp = ca.fmin(ca.fmax(u_c, ca.DM(self.actuator_lower)), ca.DM(self.actuator_upper))
+            limited = limited + (u_amp != u_c)
+            u_c = u_amp
+        if self.rate_limit is not None:
+            u_prev = state[3 + nP + nY :]
+            step = ca.DM(self.rate_limit * Ts)
+            u_rate = ca.fmin(ca.fmax(u_c, u_prev - step), u_prev + step)
+            limited = limited + (u_rate != u_c)
+            u_c = u_rate
+            tail = [u_c]
+        if self.limited:
+            # the extension integrates the thrust the limited collective really makes
             T_now = lin.model.thrust(meas[V], u_c[COL])
-        state_next = ca.vertcat(T_now + Ts * Td + 0.5 * Ts**2 * Tdd, Td + Ts * Tdd, 1, sP_next, sY_next)
+            if self.anti_windup:
+                hold_P = ca.fmax(ca.fmax(limited[COL], limited[LON]), limited[LAT]) > 0
+                hold_Y = limited[PED] > 0
+                sP_next = ca.if_else(hold_P, self.position_law.held_state(sP, e_P, first, Ts), sP_next)
+                sY_next = ca.if_else(hold_Y, self.yaw_law.held_state(sY, e_psi, first, Ts), sY_next)
+        state_next = ca.vertcat(T_now + Ts * Td + 0.5 * Ts**2 * Tdd, Td + Ts * Tdd, 1, sP_next, sY_next, *tail)
         aux = ca.vertcat(e_P, e_psi, s_P, s_psi, u_P, u_psi)
         t_min = minimum_thrust(af)
         cos_ok = ca.logic_and(ca.fabs(ca.cos(meas[PHI])) > COS_MIN, ca.fabs(ca.cos(meas[THETA_ANGLE])) > COS_MIN)

@@ -184,3 +184,14 @@ class IsmLaw(ErrorLaw):
         # (measured: 4e-3 m under the test's constant disturbance).
         sigma_next = sigma + Ts * (G @ Acl @ e)
         return u0 + u1, ca.vertcat(sigma_next, *extra), s
+
+    def held_state(self, state, e, first, Ts):
+        """Conditional integration (docs/design.md#anti-windup): sigma and, for the
+        second-order law, w keep their values (sigma after its first-sample start G e);
+        s_prev still takes this sample's s, so s' stays the backward difference of s."""
+        m = self.n_sliding
+        G = ca.DM(self.G)
+        sigma = ca.if_else(first, G @ e, state[0:m])
+        if isinstance(self.law, SecondOrderLaw):
+            return ca.vertcat(sigma, state[m : 2 * m], G @ e - sigma)
+        return sigma

@@ -37,6 +37,16 @@ class ErrorLaw:
     def expressions(self, state, e, first, Ts):  # pragma: no cover - interface
         raise NotImplementedError
 
+    def held_state(self, state, e, first, Ts):
+        """The next state when the controller suspends integration (anti-windup).
+
+        The controller stores it instead of ``expressions(...)[1]`` on a sample where a
+        command this law drives is at its amplitude or rate limit (conditional
+        integration, docs/design.md#anti-windup). A law without integrators (this default)
+        returns its ordinary next state.
+        """
+        return self.expressions(state, e, first, Ts)[1]
+
     def initial_state(self) -> np.ndarray:
         return np.zeros(len(self.state_names))
 
