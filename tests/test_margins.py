@@ -6,6 +6,13 @@ loops built independently (``control.c2d`` of the plant times the controller); c
 here by D-scaling (exact for two blocks); and the exact sampled-data model of a delay at the
 plant input (modified z-transform, built with ``scipy.linalg.expm``), whose spectral radius
 must reach 1 at the delay margin.
+
+Bugs planted in margins.py, each caught by these tests: L without its minus sign; the other
+loops left open in a loop break; the simultaneous disk margin taken as a loop break's; no
+phase crossover at the ends of the band; the lower gain margin as the min of the gains < 1;
+the delay's phase distance with the wrong sign, the PM not wrapped, samples = tau * Ts; no
+refinement of the disk minimum; the closed loop with I + D; the gain check on the ratio;
+a parser that accepts 0; the disk's phase with lo + hi; a stability test at 1.5.
 """
 
 from __future__ import annotations
@@ -155,6 +162,17 @@ def test_disk_margin_siso_agrees_with_python_control_and_the_formula():
     assert dm.simultaneous.alpha == pytest.approx(dm.loops[0].alpha, rel=1e-9)  # one input
     w = dm.loops[0].frequency
     assert 2 / abs((1 - Lref(np.exp(1j * w * Ts))) / (1 + Lref(np.exp(1j * w * Ts)))) == pytest.approx(dm.loops[0].alpha, rel=1e-9)
+
+
+def test_disk_margin_minimum_is_refined_between_grid_points():
+    """Source: python-control's disk margin (its own grid, refined) on the lead loop; from a
+    grid of 5 points per decade margins.py must still find it (rel 1e-7) by refining the
+    grid minimum between its neighbours."""
+    Ts = 0.1
+    coarse = frequency_grid(Ts, per_decade=5)
+    d = disk_margins(sampled(*P1, Ts, lead(Ts), ("col",)), omega=coarse).loops[0]
+    assert d.alpha == pytest.approx(pc_disk_margin(reference_L(*P1, Ts, lead(Ts)), Ts)[0], rel=1e-7)
+    assert not np.any(np.isclose(coarse, d.frequency, rtol=1e-3))  # found off the grid
 
 
 def test_disk_equivalents_closed_form_and_skew():
@@ -323,8 +341,11 @@ def test_checks_fail_a_3_db_gain_margin_and_pass_a_comfortable_loop():
 
 
 def test_an_unstable_loop_fails_every_check():
-    """Source: the integrator's closed-loop pole 1 - k Ts is outside the unit circle for k Ts = 2.5."""
-    checks = margin_checks(_integrator(2.5))
+    """Source: the integrator's closed-loop pole 1 - k Ts is just outside the unit circle
+    (-1.02) for k Ts = 2.02; every margin is 0 and every check fails."""
+    assert disk_margins(_integrator(2.02)).stable is False
+    assert delay_margin(_integrator(2.02)).seconds == 0.0
+    checks = margin_checks(_integrator(2.02))
     assert checks and not any(c["passed"] for c in checks)
     assert all("unstable" in c["detail"] for c in checks)
 
