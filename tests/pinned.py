@@ -86,13 +86,24 @@ def demo_study(cache_dir: str | None = None):
     return run_study(load_study(STUDY), cache_dir=cache_dir)
 
 
+#: Metrics fields not pinned, with the reason.
+NOT_PINNED = {
+    "actuation_detail": "a sentence that prints pinned numbers (high_frequency_power, total_variation) to 3 "
+                        "digits: exact text would fail on the chaotic first-order output ISM within its tolerance",
+}
+#: Tuple fields of Metrics and their lengths.
+TUPLES = {"rms_position_error_axes": 3, "rms_control": 4, "chattering": 4, "saturation_fraction": 4,
+          "rms_rate": 4, "total_variation": 4, "at_amplitude_limit": 4, "at_rate_limit": 4,
+          "high_frequency_power": 4, "high_frequency_cutoff": 4}
+
+
 def columns(entry) -> dict:
     """Every pinned column of one study entry, flat (tuples as ``name[i]``)."""
     m = entry.metrics
     out: dict = {}
     if m is not None:
         for f in fields(m):
-            if f.name == "design":
+            if f.name == "design" or f.name in NOT_PINNED:
                 continue
             v = getattr(m, f.name)
             if isinstance(v, tuple):
@@ -114,9 +125,9 @@ def metric_columns() -> list[str]:
 
     names = []
     for f in fields(Metrics):
-        if f.name == "design":
+        if f.name == "design" or f.name in NOT_PINNED:
             continue
-        n = {"rms_position_error_axes": 3, "rms_control": 4, "chattering": 4, "saturation_fraction": 4}.get(f.name)
+        n = TUPLES.get(f.name)
         names += [f"{f.name}[{i}]" for i in range(n)] if n else [f.name]
     return names + ["verified", "published_rms", "error"]
 

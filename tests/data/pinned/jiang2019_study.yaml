@@ -14,6 +14,10 @@ produced_by:
   git_commit: 91b5d6c378b2fb2bed26bed9667128233af659c8
   date: '2026-12-15'
   platform: Linux x86_64, Python 3.11.7, numpy 2.4.6, casadi 3.8.2, gcc (Debian 12.2.0-14+deb12u1) 12.2.0
+  appended: the actuation columns (actuation, at_amplitude_limit, at_rate_limit, high_frequency_cutoff, high_frequency_power,
+    rms_rate, total_variation) and their chaotic tolerances were appended on 2026-12-17 from a run of `python -m
+    tests.pinned` at commit 4931b76 (tolerances measured the same way); every other column and tolerance is as recorded
+    at git_commit above; actuation_detail is not pinned (tests/pinned.py NOT_PINNED)
 trusted_because:
 - 'tests/test_study.py::test_paper_study_runs: the ranking Theorem 2 predicts (output ISM below the projection ISM
   on the same PP gains), every design but BSDO survives, BSDO diverges at 7.74 s (controller T_m <= 0.05 m g) after
@@ -96,6 +100,42 @@ tolerances:
       chattering_total:
         rtol: 0.0064
         measured_relative_change: 0.000638
+      rms_rate[0]:
+        rtol: 0.081
+        measured_relative_change: 0.00812
+      rms_rate[1]:
+        rtol: 0.12
+        measured_relative_change: 0.0123
+      rms_rate[2]:
+        rtol: 0.43
+        measured_relative_change: 0.0427
+      rms_rate[3]:
+        rtol: 0.0046
+        measured_relative_change: 0.000462
+      total_variation[0]:
+        rtol: 0.12
+        measured_relative_change: 0.012
+      total_variation[1]:
+        rtol: 0.14
+        measured_relative_change: 0.0139
+      total_variation[2]:
+        rtol: 0.48
+        measured_relative_change: 0.0478
+      total_variation[3]:
+        rtol: 0.0084
+        measured_relative_change: 0.000842
+      high_frequency_power[0]:
+        rtol: 0.15
+        measured_relative_change: 0.0147
+      high_frequency_power[1]:
+        rtol: 0.72
+        measured_relative_change: 0.0722
+      high_frequency_power[2]:
+        rtol: 2.3
+        measured_relative_change: 0.231
+      high_frequency_power[3]:
+        rtol: 1.5e-05
+        measured_relative_change: 1.53e-06
   chaotic_reason: 'columns that rounding-level perturbations move by more than 1e-09 relative (measured_relative_change,
     the largest over the 6 perturbed runs): rtol = 10 x that change. These are the first-order output ISM''s: its
     boundary-layer yaw loop has discrete loop gain rho Ts / eps = 1e4 >> 2 at Ts = 1 ms (docs/paper-notes.md, ''Facts
@@ -135,6 +175,31 @@ designs:
     verified: true
     published_rms: 2.151
     error: null
+    rms_rate[0]: 0.0015147280933575553
+    rms_rate[1]: 0.026036571028212448
+    rms_rate[2]: 0.04188581693127446
+    rms_rate[3]: 0.11448809800246046
+    total_variation[0]: 0.0012143438952786597
+    total_variation[1]: 0.020862458143592316
+    total_variation[2]: 0.03374450448026331
+    total_variation[3]: 0.09115808356811285
+    at_amplitude_limit[0]: 0.0
+    at_amplitude_limit[1]: 0.0
+    at_amplitude_limit[2]: 0.0
+    at_amplitude_limit[3]: 0.0
+    at_rate_limit[0]: 0.0
+    at_rate_limit[1]: 0.0
+    at_rate_limit[2]: 0.0
+    at_rate_limit[3]: 0.0
+    high_frequency_power[0]: 0.0005872952749291999
+    high_frequency_power[1]: 6.374048276245256e-05
+    high_frequency_power[2]: 3.8376392755100774e-05
+    high_frequency_power[3]: 0.0009469878545050489
+    high_frequency_cutoff[0]: 10.0
+    high_frequency_cutoff[1]: 10.0
+    high_frequency_cutoff[2]: 10.0
+    high_frequency_cutoff[3]: 10.0
+    actuation: ok
   pp_ism:
     rms_position_error: 0.5288537970209455
     rms_position_error_axes[0]: 0.09751165045092058
@@ -168,6 +233,31 @@ designs:
     verified: false
     published_rms: 1.954
     error: null
+    rms_rate[0]: 0.0015134841103616227
+    rms_rate[1]: 0.026037030564929693
+    rms_rate[2]: 0.04189491616063184
+    rms_rate[3]: 0.11445230106027524
+    total_variation[0]: 0.0012144252065242054
+    total_variation[1]: 0.020860911041526063
+    total_variation[2]: 0.03374816776044865
+    total_variation[3]: 0.09112894936270981
+    at_amplitude_limit[0]: 0.0
+    at_amplitude_limit[1]: 0.0
+    at_amplitude_limit[2]: 0.0
+    at_amplitude_limit[3]: 0.0
+    at_rate_limit[0]: 0.0
+    at_rate_limit[1]: 0.0
+    at_rate_limit[2]: 0.0
+    at_rate_limit[3]: 0.0
+    high_frequency_power[0]: 0.0005744788804415569
+    high_frequency_power[1]: 5.9152641557470905e-05
+    high_frequency_power[2]: 3.935212290425346e-05
+    high_frequency_power[3]: 0.0009433322358453032
+    high_frequency_cutoff[0]: 10.0
+    high_frequency_cutoff[1]: 10.0
+    high_frequency_cutoff[2]: 10.0
+    high_frequency_cutoff[3]: 10.0
+    actuation: ok
   pp_output_ism:
     rms_position_error: 0.341631737353999
     rms_position_error_axes[0]: 0.07427893122111519
@@ -201,6 +291,31 @@ designs:
     verified: false
     published_rms: 0.453
     error: null
+    rms_rate[0]: 0.017458590992271983
+    rms_rate[1]: 0.38173836556204327
+    rms_rate[2]: 0.3100710311708674
+    rms_rate[3]: 6.968416182949523
+    total_variation[0]: 0.013572891079343515
+    total_variation[1]: 0.29909508287265063
+    total_variation[2]: 0.2660430929988736
+    total_variation[3]: 6.917328726594942
+    at_amplitude_limit[0]: 0.0
+    at_amplitude_limit[1]: 0.0
+    at_amplitude_limit[2]: 0.0
+    at_amplitude_limit[3]: 0.0
+    at_rate_limit[0]: 0.0
+    at_rate_limit[1]: 0.0
+    at_rate_limit[2]: 0.0
+    at_rate_limit[3]: 0.0
+    high_frequency_power[0]: 4.325539194388681e-06
+    high_frequency_power[1]: 0.0007470355271220566
+    high_frequency_power[2]: 6.500939248886995e-05
+    high_frequency_power[3]: 0.010162070367601651
+    high_frequency_cutoff[0]: 10.0
+    high_frequency_cutoff[1]: 10.0
+    high_frequency_cutoff[2]: 10.0
+    high_frequency_cutoff[3]: 10.0
+    actuation: ok
   hinf_ism:
     rms_position_error: 0.9859223358162572
     rms_position_error_axes[0]: 0.18720990864718992
@@ -234,6 +349,31 @@ designs:
     verified: false
     published_rms: 3.114
     error: null
+    rms_rate[0]: 0.001443133328647782
+    rms_rate[1]: 0.02641560350891678
+    rms_rate[2]: 0.034708410606770275
+    rms_rate[3]: 0.11435327317877755
+    total_variation[0]: 0.0011638821040916097
+    total_variation[1]: 0.02116564323227275
+    total_variation[2]: 0.028035027409890407
+    total_variation[3]: 0.09108769698996061
+    at_amplitude_limit[0]: 0.0
+    at_amplitude_limit[1]: 0.0
+    at_amplitude_limit[2]: 0.0
+    at_amplitude_limit[3]: 0.0
+    at_rate_limit[0]: 0.0
+    at_rate_limit[1]: 0.0
+    at_rate_limit[2]: 0.0
+    at_rate_limit[3]: 0.0
+    high_frequency_power[0]: 0.0028108700267440545
+    high_frequency_power[1]: 8.101136321291938e-05
+    high_frequency_power[2]: 7.74011703042007e-05
+    high_frequency_power[3]: 0.000985309892586356
+    high_frequency_cutoff[0]: 10.0
+    high_frequency_cutoff[1]: 10.0
+    high_frequency_cutoff[2]: 10.0
+    high_frequency_cutoff[3]: 10.0
+    actuation: ok
   first_order_output_ism:
     rms_position_error: 0.1938476488932117
     rms_position_error_axes[0]: 0.013550947493898798
@@ -267,6 +407,31 @@ designs:
     verified: false
     published_rms: null
     error: null
+    rms_rate[0]: 0.002502816627927053
+    rms_rate[1]: 3.1923167126326053
+    rms_rate[2]: 0.257345974979754
+    rms_rate[3]: 153846.39889108998
+    total_variation[0]: 0.0019980292783423757
+    total_variation[1]: 2.629053511503319
+    total_variation[2]: 0.19762170801199788
+    total_variation[3]: 153613.13551956924
+    at_amplitude_limit[0]: 0.0
+    at_amplitude_limit[1]: 0.0
+    at_amplitude_limit[2]: 0.0
+    at_amplitude_limit[3]: 0.0
+    at_rate_limit[0]: 0.0
+    at_rate_limit[1]: 0.0
+    at_rate_limit[2]: 0.0
+    at_rate_limit[3]: 0.0
+    high_frequency_power[0]: 0.0006591812111943726
+    high_frequency_power[1]: 0.016875448713322413
+    high_frequency_power[2]: 0.0006321256582564476
+    high_frequency_power[3]: 0.9999927714970813
+    high_frequency_cutoff[0]: 10.0
+    high_frequency_cutoff[1]: 10.0
+    high_frequency_cutoff[2]: 10.0
+    high_frequency_cutoff[3]: 10.0
+    actuation: chattering
   bsdo:
     rms_position_error: 0.3430608831924653
     rms_position_error_axes[0]: 0.0097355832688125
@@ -300,6 +465,31 @@ designs:
     verified: true
     published_rms: 0.584
     error: null
+    rms_rate[0]: .nan
+    rms_rate[1]: .nan
+    rms_rate[2]: .nan
+    rms_rate[3]: .nan
+    total_variation[0]: .nan
+    total_variation[1]: .nan
+    total_variation[2]: .nan
+    total_variation[3]: .nan
+    at_amplitude_limit[0]: .nan
+    at_amplitude_limit[1]: .nan
+    at_amplitude_limit[2]: .nan
+    at_amplitude_limit[3]: .nan
+    at_rate_limit[0]: .nan
+    at_rate_limit[1]: .nan
+    at_rate_limit[2]: .nan
+    at_rate_limit[3]: .nan
+    high_frequency_power[0]: .nan
+    high_frequency_power[1]: .nan
+    high_frequency_power[2]: .nan
+    high_frequency_power[3]: .nan
+    high_frequency_cutoff[0]: 10.0
+    high_frequency_cutoff[1]: 10.0
+    high_frequency_cutoff[2]: 10.0
+    high_frequency_cutoff[3]: 10.0
+    actuation: ok
   lqr_output_ism:
     rms_position_error: 0.2927673971198649
     rms_position_error_axes[0]: 0.008177664865514885
@@ -333,6 +523,31 @@ designs:
     verified: false
     published_rms: null
     error: null
+    rms_rate[0]: 0.009573850208176742
+    rms_rate[1]: 0.5095803525603378
+    rms_rate[2]: 0.35371403144372937
+    rms_rate[3]: 6.925411125866515
+    total_variation[0]: 0.007399913314067523
+    total_variation[1]: 0.3385899252444397
+    total_variation[2]: 0.26728836318321036
+    total_variation[3]: 6.87337980320372
+    at_amplitude_limit[0]: 0.0
+    at_amplitude_limit[1]: 0.0
+    at_amplitude_limit[2]: 0.0
+    at_amplitude_limit[3]: 0.0
+    at_rate_limit[0]: 0.0
+    at_rate_limit[1]: 0.0
+    at_rate_limit[2]: 0.0
+    at_rate_limit[3]: 0.0
+    high_frequency_power[0]: 0.00010177646579434805
+    high_frequency_power[1]: 0.0020015055987260295
+    high_frequency_power[2]: 0.00025291589214957317
+    high_frequency_power[3]: 0.009938586686628783
+    high_frequency_cutoff[0]: 10.0
+    high_frequency_cutoff[1]: 10.0
+    high_frequency_cutoff[2]: 10.0
+    high_frequency_cutoff[3]: 10.0
+    actuation: ok
   hinf_output_ism:
     rms_position_error: 0.5948367261665347
     rms_position_error_axes[0]: 0.04669246691325884
@@ -366,3 +581,28 @@ designs:
     verified: false
     published_rms: null
     error: null
+    rms_rate[0]: 0.006918656787291697
+    rms_rate[1]: 0.16381761434387554
+    rms_rate[2]: 0.11744111223249762
+    rms_rate[3]: 6.969157414036572
+    total_variation[0]: 0.00541563060769372
+    total_variation[1]: 0.11888044906279246
+    total_variation[2]: 0.09366760918759139
+    total_variation[3]: 6.9555430295879255
+    at_amplitude_limit[0]: 0.0
+    at_amplitude_limit[1]: 0.0
+    at_amplitude_limit[2]: 0.0
+    at_amplitude_limit[3]: 0.0
+    at_rate_limit[0]: 0.0
+    at_rate_limit[1]: 0.0
+    at_rate_limit[2]: 0.0
+    at_rate_limit[3]: 0.0
+    high_frequency_power[0]: 0.0014708384169582523
+    high_frequency_power[1]: 0.00036900782326122414
+    high_frequency_power[2]: 0.0002937535374715848
+    high_frequency_power[3]: 0.009810158027955504
+    high_frequency_cutoff[0]: 10.0
+    high_frequency_cutoff[1]: 10.0
+    high_frequency_cutoff[2]: 10.0
+    high_frequency_cutoff[3]: 10.0
+    actuation: ok
