@@ -249,6 +249,16 @@ class ActuatorModel:
         """Servo bandwidths in rad/s, (4,) float64, ``nan`` where a channel has no dynamics."""
         return np.array([math.nan if c.bandwidth is None else c.bandwidth for c in self.channels])
 
+    def settings(self) -> dict:
+        """The model as JSON-able numbers (for a result's settings): per command the servo's
+        given parameters, and the amplitude limits."""
+        out: dict = {c.name: {k: getattr(c, k) for k in ("time_constant", "natural_frequency", "damping",
+                                                        "rate_limit", "quantization") if getattr(c, k) is not None}
+                     for c in self.channels}
+        if self.lower is not None:
+            out["limits"] = {c.name: [float(lo), float(hi)] for c, lo, hi in zip(self.channels, self.lower, self.upper)}
+        return out
+
     # -- the model as CasADi expressions ----------------------------------------------
 
     def quantize(self, u: _Expr) -> _Expr:

@@ -5,8 +5,12 @@ The closed-loop step
 :attr:`ClosedLoop.step` is one CasADi Function over ``MX`` that calls the SX Functions of
 the plant, the disturbance and the controller::
 
-    step(x[nx], ctrl_state[n_c], ref[18], wind[2])
-        -> (x_next[nx], ctrl_state_next[n_c], u_c[4], aux[n_aux], status, health)
+    step(x[n], ctrl_state[n_c], ref[18], wind[2])
+        -> (x_next[n], ctrl_state_next[n_c], u_c[4], aux[n_aux], status, health)
+
+With the airframe's actuator model (servo states in ``x``) and the scenario's sensor model
+(``wind`` becomes ``exo`` = [wind, noise, read flags], a seventh output ``meas`` is what the
+controller saw, and ``x`` carries the loop's memory): :mod:`workbench.simulation.realism`.
 
 ``status`` is the controller's (0 ok, 1 T_m too small, 2 attitude singular); ``health`` is
 the simulator's verdict on sample k (:data:`HEALTH_CODES`). :attr:`ClosedLoop.step_expanded`
@@ -28,8 +32,9 @@ import numpy as np
 
 from .. import signals as sig
 from ..config import check_int
-from ..design.controller import COS_MIN, STATUS_ATTITUDE, STATUS_THRUST, T_MIN_FRACTION, Controller
+from ..design.controller import Controller
 from ..errors import SimulationError
+from ..model.actuators import ActuatorModel
 from ..model.airframe import Airframe
 from ..model.helicopter import (
     PARAMETER_NAMES,
@@ -37,23 +42,19 @@ from ..model.helicopter import (
     airframe_parameters,
 )
 from ..model.linearization import REF_SIZE, FeedbackLinearization
+from .assembly import assemble_result, run_settings
 from .build_cache import CompiledFunction, compile_function
 from .disturbances import (
     N_DISTURBANCE_PARAMETERS,
     LumpedDisturbance,
     lumped_disturbance_parametric,
 )
-from .health import (
-    HEALTH_ATTITUDE,
-    HEALTH_CONTROLLER,
-    HEALTH_NONFINITE,
-    HEALTH_OK,
-    HEALTH_POSITION,
-    HEALTH_THRUST,
-)
+from .health import HEALTH_CONTROLLER, HEALTH_OK, HEALTH_THRUST, state_check_function
+from .realism import N_MEAS, LoopLayout, exogenous_samples, initial_memory, sense
 from .result import SimResult
 from .rollout import BACKENDS, DEFAULT_CHUNK, _chunked, _python_loop, reference_samples
 from .scenario import Scenario
+from .sensors import SensorModel
 
 __all__ = [
     "ClosedLoop",
@@ -105,7 +106,17 @@ class ClosedLoop:
     substeps: int = 1
     divergence_bound: float = 100.0
     parametric: bool = False
+    actuators: ActuatorModel | None = None
+    sensors: SensorModel = field(default_factory=SensorModel)
     _built: dict = field(default_factory=dict, init=False, repr=False)
+
+    def __post_init__(self):
+        if self.actuators is None:
+            object.__setattr__(self, "actuators", self.airframe.actuator_model())
+        if not isinstance(self.actuators, ActuatorModel):
+            raise SimulationError(f"actuators: expected an ActuatorModel, found {type(self.actuators).__name__}")
+        if not isinstance(self.sensors, SensorModel):
+            raise SimulationError(f"sensors: expected a SensorModel, found {type(self.sensors).__name__}")
 
     @classmethod
     def for_scenario(cls, design, scenario: Scenario, *, airframe: Airframe | None = None,
@@ -117,6 +128,7 @@ class ClosedLoop:
             controller=controller, airframe=af, disturbance=scenario.lumped(af),
             flapping=scenario.flapping, substeps=scenario.substeps,
             divergence_bound=scenario.divergence_bound, parametric=parametric,
+            sensors=scenario.sensors,
         )
 
     @cached_property
@@ -135,7 +147,23 @@ class ClosedLoop:
 
     @property
     def nx(self) -> int:
+        """Plant states (Eqs. 1-11, 38); the loop state is :attr:`layout`'s ``n_total``."""
         return self.plant.nx
+
+    @cached_property
+    def layout(self) -> LoopLayout:
+        """The loop state: plant, servo states, memory (:mod:`workbench.simulation.realism`)."""
+        return LoopLayout.of(self.nx, self.actuators.n_state, self.sensors)
+
+    @property
+    def ideal(self) -> bool:
+        """No servo, no quantisation and ideal sensors: the paper's loop."""
+        return self.actuators.is_ideal and self.sensors.is_ideal
+
+    @property
+    def n_exo(self) -> int:
+        """Entries of the per-sample input: the wind, plus noise and read flags with sensors."""
+        return len(sig.WIND) + (0 if self.sensors.is_ideal else 2 * N_MEAS)
 
     @property
     def sample_time(self) -> float:
@@ -147,50 +175,90 @@ class ClosedLoop:
         return self.sample_time / self.substeps
 
     @cached_property
+    def _trim(self):
+        return FeedbackLinearization(self.plant).hover_trim()
+
+    @cached_property
     def _initial(self) -> tuple[np.ndarray, np.ndarray]:
-        x0 = np.asarray(FeedbackLinearization(self.plant).hover_trim().state, dtype=float)
+        trim = self._trim
+        x0 = np.concatenate([np.asarray(trim.state, dtype=float), self.actuators.initial_state(trim.commands)])
         return x0, np.asarray(self.controller.initial_state(), dtype=float)
 
-    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+    def initial_state(self, noise0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """``(x0, ctrl_state0)``: hover trim at the origin (T_m = m g, T_m' = 0, flapping
-        states at rest; docs/paper-notes.md#open-initial-state), and the controller's initial state (copies)."""
-        return self._initial[0].copy(), self._initial[1].copy()
+        states at rest; docs/paper-notes.md#open-initial-state) with the servos at the trim
+        commands, and the controller's initial state (copies). With a sensor model, ``x0``
+        ends with the loop's memory before sample 0, whose readings carry ``noise0`` (the
+        first row of the noise; default zero)."""
+        x0, c0 = self._initial[0].copy(), self._initial[1].copy()
+        if self.layout.n_memory:
+            n0 = np.zeros(N_MEAS) if noise0 is None else noise0
+            x0 = np.concatenate([x0, initial_memory(self.sensors, self.layout, x0, n0, self._trim.commands)])
+        return x0, c0
+
+    def rotor_input(self, x: np.ndarray, command: np.ndarray) -> np.ndarray:
+        """What reaches the rotor (4) at loop state ``x`` (physical part) when ``command`` is applied."""
+        n = self.nx
+        z = np.asarray(x[n : n + self.actuators.n_state], dtype=float)
+        return np.asarray(ca.evalf(self.actuators.output(ca.DM(z), self.actuators.quantize(ca.DM(command))))).ravel()
 
     # ------------------------------------------------------------------ Functions
     @cached_property
     def state_check(self) -> ca.Function:
-        """``state_check(x, ref) -> code``: health codes 1-3 of a plant state, or 0.
-
-        Non-finite (``sum |x| < inf`` fails, true for NaN and inf), position error above
-        the bound, or ``max(|phi|, |theta|) >= pi/2`` (Assumption 6).
-        """
-        x = ca.SX.sym("x", self.nx)
-        ref = ca.SX.sym("ref", REF_SIZE)
-        finite = ca.sum1(ca.fabs(x)) < ca.inf
-        far = ca.sumsqr(x[sig.P] - ref[sig.REF_P]) > self.divergence_bound**2
-        tilted = ca.fmax(ca.fabs(x[sig.PHI]), ca.fabs(x[sig.THETA_ANGLE])) >= np.pi / 2
-        code = ca.if_else(
-            ca.logic_not(finite), HEALTH_NONFINITE,
-            ca.if_else(far, HEALTH_POSITION, ca.if_else(tilted, HEALTH_ATTITUDE, HEALTH_OK)),
-        )
-        return ca.Function("state_check", [x, ref], [code], ["x", "ref"], ["code"])
+        """``state_check(x, ref) -> code``: health codes 1-3 of a plant state, or 0
+        (:func:`workbench.simulation.health.state_check_function`)."""
+        return state_check_function(self.nx, self.divergence_bound)
 
     @cached_property
     def step(self) -> ca.Function:
         """One controller sample of the closed loop, an MX Function calling SX Functions.
 
         ``(x, ctrl_state, ref, wind) -> (x_next, ctrl_state_next, u_c, aux, status,
-        health)``. The controller acts on ``x[:12]`` and ``ref``; ``u_c`` and ``wind`` are
-        held over ``substeps`` RK4 steps of the plant (Eqs. 1-11, 38) with the lumped
-        disturbance of Eq. (37) evaluated at every stage. When ``health != 0`` the states
-        are frozen (module docstring).
+        health)``. The controller acts on ``x[:12]`` (or, with sensors, on what it measures)
+        and ``ref``; its command, quantised, and ``wind`` are held over ``substeps`` RK4 steps
+        of the plant (Eqs. 1-11, 38) and its servos, with the lumped disturbance of Eq. (37)
+        evaluated at every stage. When ``health != 0`` the states are frozen (module
+        docstring).
         """
+        return self._build_step(analysis=False)
+
+    @cached_property
+    def analysis_step(self) -> ca.Function:
+        """The step broken at the plant input, for the linear analyses (:mod:`workbench.simulation.linear`).
+
+        ``(x, ctrl_state, ref, exo, applied) -> (x_next, ctrl_state_next, command)``:
+        ``applied`` (4) is what reaches the actuators this sample instead of the loop's
+        own command; ``command`` is what the loop would apply (the controller's command, or
+        with a computation delay the one of the sample before). No quantisation (its
+        derivative is zero almost everywhere: the linear analyses see a quantiser as the
+        identity, its describing function for small steps) and no health freeze.
+        """
+        return self._build_step(analysis=True)
+
+    def _build_step(self, analysis: bool) -> ca.Function:
+        lay = self.layout
         nx, nc = self.nx, self.controller.n_state
-        x = ca.MX.sym("x", nx)
+        act, sens = self.actuators, self.sensors
+        x = ca.MX.sym("x", lay.n_total)
         cs = ca.MX.sym("ctrl_state", nc)
         ref = ca.MX.sym("ref", REF_SIZE)
-        wind = ca.MX.sym("wind", len(sig.WIND))
-        u, cs_next, aux, status = self.controller.step(cs, x[: sig.RIGID_STATE_SIZE], ref)
+        exo = ca.MX.sym("wind" if sens.is_ideal else "exo", self.n_exo)
+        wind = exo if sens.is_ideal else exo[0 : len(sig.WIND)]
+        if sens.is_ideal:
+            meas, memory_next = x[: sig.RIGID_STATE_SIZE], []
+        else:
+            noise = exo[len(sig.WIND) : len(sig.WIND) + N_MEAS]
+            updates = exo[len(sig.WIND) + N_MEAS :]
+            meas, memory_next = sense(sens, lay, x, noise, updates)
+        u, cs_next, aux, status = self.controller.step(cs, meas, ref)
+        command = u if not lay.n_delay else x[lay.delayed_command]
+        if lay.n_delay:
+            memory_next.append(u)
+        if analysis:
+            applied = ca.MX.sym("applied", len(sig.COMMAND))
+            servo_in = applied
+        else:
+            servo_in = command if act.is_ideal else act.quantize(command)
         h = self.plant_step
         if self.parametric:
             plant = ca.MX.sym("plant", N_PLANT_PARAMETERS)
@@ -198,31 +266,51 @@ class ClosedLoop:
             f_par = self.plant.dynamics_parametric
             lump_par = lumped_disturbance_parametric(nx)
 
-            def rhs(xx):
+            def plant_rhs(xx, rotor):
                 dF, dM = lump_par(xx, wind, q, p)
-                return f_par(xx, u, dF, dM, p)
+                return f_par(xx, rotor, dF, dM, p)
 
-            thrust_now = self.plant.thrust_parametric(x[sig.V], u[sig.COL], p)
+            def thrust(v, col):
+                return self.plant.thrust_parametric(v, col, p)
+
             extra_in, extra_names = [plant], ["plant"]
         else:
             f = self.plant.dynamics
             lump = self.disturbance.function(nx)
 
-            def rhs(xx):
+            def plant_rhs(xx, rotor):
                 dF, dM = lump(xx, wind)
-                return f(xx, u, dF, dM)
+                return f(xx, rotor, dF, dM)
 
-            thrust_now = self.plant.thrust(x[sig.V], u[sig.COL])
+            thrust = self.plant.thrust
             extra_in, extra_names = [], []
 
-        xn = x
+        def rhs(xx):  # the paper's loop unchanged without servos
+            if act.is_ideal:
+                return plant_rhs(xx, servo_in)
+            return ca.vertcat(plant_rhs(xx[:nx], act.output(xx[nx:], servo_in)), act.derivative(xx[nx:], servo_in))
+
+        rotor_now = servo_in if act.is_ideal else act.output(x[nx : lay.n_physical], servo_in)
+        thrust_now = thrust(x[sig.V], rotor_now[sig.COL])
+
+        xp = x if not lay.n_memory and act.is_ideal else x[: lay.n_physical]
+        xn = xp
         for _ in range(self.substeps):
             k1 = rhs(xn)
             k2 = rhs(xn + (h / 2) * k1)
             k3 = rhs(xn + (h / 2) * k2)
             k4 = rhs(xn + h * k3)
             xn = xn + (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4)
-        code = self.state_check(x, ref)
+        if lay.n_memory:
+            xn = ca.vertcat(xn, *memory_next)
+        if analysis:
+            return ca.Function(
+                f"{self.name}_loop_broken{'_parametric' if self.parametric else ''}",
+                [x, cs, ref, exo, applied, *extra_in], [xn, cs_next, command],
+                ["x", "ctrl_state", "ref", exo.name(), "applied", *extra_names],
+                ["x_next", "ctrl_state_next", "command"],
+            )
+        code = self.state_check(x if lay.n_total == nx else x[:nx], ref)
         code = ca.if_else(
             code != HEALTH_OK, code,
             ca.if_else(status != 0, HEALTH_CONTROLLER,
@@ -231,12 +319,14 @@ class ClosedLoop:
         alive = code == HEALTH_OK
         x_next = ca.if_else(alive, xn, x)
         cs_next = ca.if_else(alive, cs_next, cs)
+        outs, out_names = [x_next, cs_next, u, aux, status, code], ["x_next", "ctrl_state_next", "u_c", "aux", "status", "health"]
+        if not sens.is_ideal:
+            outs.append(meas)
+            out_names.append("meas")
         return ca.Function(
             f"{self.name}_closed_loop{'_parametric' if self.parametric else ''}",
-            [x, cs, ref, wind, *extra_in],
-            [x_next, cs_next, u, aux, status, code],
-            ["x", "ctrl_state", "ref", "wind", *extra_names],
-            ["x_next", "ctrl_state_next", "u_c", "aux", "status", "health"],
+            [x, cs, ref, exo, *extra_in], outs,
+            ["x", "ctrl_state", "ref", exo.name(), *extra_names], out_names,
         )
 
     @cached_property
@@ -261,7 +351,7 @@ class ClosedLoop:
             base = self.step_function(expand)
             acc = base.mapaccum(f"{base.name()}_acc", n, 2)
             ins = [ca.MX.sym(acc.name_in(i), acc.sparsity_in(i)) for i in range(4)]
-            names = ["x0", "ctrl_state0", "refs", "winds"]
+            names = ["x0", "ctrl_state0", "refs", "winds" if self.sensors.is_ideal else "exos"]
             args = list(ins)
             if self.parametric:
                 plant = ca.MX.sym("plant", N_PLANT_PARAMETERS)
@@ -270,7 +360,7 @@ class ClosedLoop:
                 args.append(ca.repmat(plant, 1, n))
             self._built[key] = ca.Function(
                 f"{self.name}_rollout{n}{'' if expand else '_mx'}{'_parametric' if self.parametric else ''}",
-                ins, acc(*args), names, ["X", "CTRL", "U", "AUX", "STATUS", "HEALTH"],
+                ins, acc(*args), names, ["X", "CTRL", "U", "AUX", "STATUS", "HEALTH", "MEAS"][: base.n_out()],
             )
         return self._built[key]
 
@@ -288,6 +378,7 @@ class ClosedLoop:
             scenario.flapping == self.flapping
             and scenario.substeps == self.substeps
             and scenario.divergence_bound == self.divergence_bound
+            and scenario.sensors == self.sensors
         )
         if self.parametric:  # the disturbance is an input
             return same
@@ -347,7 +438,7 @@ class ClosedLoop:
             raise SimulationError(f"backend: expected one of {', '.join(BACKENDS)}, found {backend!r}")
         if not self.matches(scenario):
             raise SimulationError("the scenario's plant settings (flapping, substeps, divergence bound, "
-                                  "uncertainty) differ from this closed loop's; build a new ClosedLoop")
+                                  "uncertainty, sensors) differ from this closed loop's; build a new ClosedLoop")
         t_prep = time.perf_counter()
         Ts = scenario.resolve_sample_time(self.sample_time)
         N = scenario.n_steps(Ts)
@@ -360,7 +451,12 @@ class ClosedLoop:
             self._built[rkey] = hit = (scenario.reference, refs)  # keeps the reference alive: id is stable
         refs = hit[1]
         winds = np.ascontiguousarray(scenario.wind.samples(N, Ts, scenario.seed), dtype=float)
-        x0, c0 = self.initial_state()
+        if self.sensors.is_ideal:
+            exo = winds
+            x0, c0 = self.initial_state()
+        else:
+            exo = exogenous_samples(winds, self.sensors)
+            x0, c0 = self.initial_state(exo[0, len(sig.WIND) : len(sig.WIND) + N_MEAS])
         extra = []
         if self.parametric:
             pv = self.plant_parameters if plant is None else np.ascontiguousarray(plant, dtype=float).reshape(-1)
@@ -376,7 +472,7 @@ class ClosedLoop:
             fn = self.step_function(expand)
             build = time.perf_counter() - t_build
             t_run = time.perf_counter()
-            raw = _python_loop(fn, x0, c0, refs[:N], winds, extra)
+            raw = _python_loop(fn, x0, c0, refs[:N], exo, extra)
         else:
             M = N if chunk is None else check_int(chunk, "chunk", 1)
             if backend == "compiled":
@@ -388,98 +484,17 @@ class ClosedLoop:
                 fn = self.rollout(M, expand=expand)
             build = time.perf_counter() - t_build
             t_run = time.perf_counter()
-            raw = _chunked(fn, M, x0, c0, refs[:N], winds, extra)
+            raw = _chunked(fn, M, x0, c0, refs[:N], exo, extra)
         run_time = time.perf_counter() - t_run
-        settings = scenario.settings() | {
-            "sample_time": Ts,
-            "n_steps": N,
-            "plant_step": self.plant_step,
-            "backend": backend,
-            "chunk": None if backend == "python" else (N if chunk is None else int(chunk)),
-            "expand": bool(expand),
-            "airframe": self.airframe.name,
-            "casadi": ca.__version__,
-        } | ({"build": info} if info else {})
-        if self.parametric and plant is not None:  # the plant is not the scenario's nominal one
-            n_p = len(PARAMETER_NAMES)
-            settings |= {
-                "airframe": f"{self.airframe.name}, perturbed (plant parameters given)",
-                "uncertainty": "given with the plant parameters",
-                "plant_parameters": dict(zip(PARAMETER_NAMES, map(float, extra[0][:n_p]))),
-                "uncertainty_matrix": extra[0][n_p : n_p + 54].reshape(9, 6).T.tolist(),
-            }
+        settings = run_settings(self, scenario, Ts, N, backend, chunk, expand, info,
+                                None if plant is None else extra[0])
         timing = {"prepare": prepare, "build": build, "run": run_time}
         t_post = time.perf_counter()
-        result = self._assemble(
-            design_name or self.name, t, x0, c0, refs, winds, raw, settings, timing, keep_controller_state,
+        result = assemble_result(
+            self, design_name or self.name, t, x0, c0, refs, winds, raw, settings, timing, keep_controller_state,
         )
         timing["assemble"] = time.perf_counter() - t_post
         return result
-
-    # ------------------------------------------------------------------ post-processing
-    def _assemble(self, name, t, x0, c0, refs, winds, raw, settings, timing, keep_cs) -> SimResult:
-        X, C, U, AUX, STATUS, HEALTH = raw
-        N = U.shape[0]
-        x = np.vstack([x0[None, :], X])
-        cs = np.vstack([c0[None, :], C])
-        status = np.rint(STATUS.reshape(N)).astype(np.int64)
-        health = np.rint(HEALTH.reshape(N)).astype(np.int64)
-        aux = np.array(AUX, dtype=float)
-        u = np.array(U, dtype=float)
-        bad = np.flatnonzero(health != HEALTH_OK)
-        k = None
-        code = HEALTH_OK
-        if bad.size:
-            k = int(bad[0])
-            code = int(health[k])
-        else:
-            final = int(np.asarray(self.state_check(x[N], refs[N])).item())
-            if final != HEALTH_OK:
-                k, code = N, final
-        reason = None
-        if k is not None:
-            reason = self._reason(code, k, x, refs, u, status)
-            x[k + 1:] = np.nan
-            cs[k + 1:] = np.nan
-            u[k:] = np.nan
-            aux[k:] = np.nan
-            status[k + 1:] = -1
-        af = self.airframe
-        return SimResult(
-            design=name, t=t, x=x, u=u, ref=refs, aux=aux, aux_names=tuple(self.controller.aux_names),
-            wind=np.array(winds), status=status, health=health,
-            diverged=k is not None, divergence_time=None if k is None else float(t[k]),
-            divergence_index=k, divergence_reason=reason, settings=settings,
-            state_names=tuple(self.plant.state_names),
-            controller_state=cs if keep_cs else None,
-            controller_state_names=tuple(self.controller.state_names) if keep_cs else (),
-            actuator_lower=af.actuator_lower, actuator_upper=af.actuator_upper, timing=timing,
-        )
-
-    def _reason(self, code, k, x, refs, u, status) -> str:
-        tk = k * self.sample_time
-        head = f"t = {tk:.6g} s: "
-        if code == HEALTH_NONFINITE:
-            bad = [self.plant.state_names[i] for i in np.flatnonzero(~np.isfinite(x[k]))]
-            return head + f"non-finite plant state ({', '.join(bad)})"
-        if code == HEALTH_POSITION:
-            e = float(np.linalg.norm(x[k, sig.P] - refs[k, sig.REF_P]))
-            return head + f"position error {e:.4g} m above the divergence bound {self.divergence_bound:g} m"
-        if code == HEALTH_ATTITUDE:
-            return head + (f"attitude left Assumption 6 (|phi|, |theta| < pi/2): phi = {x[k, sig.PHI]:.4g}, "
-                           f"theta = {x[k, sig.THETA_ANGLE]:.4g} rad")
-        if code == HEALTH_CONTROLLER:
-            s = int(status[k])
-            what = {
-                STATUS_THRUST: f"the controller's T_m <= {T_MIN_FRACTION:g} m g (Eq. 33 divides by T_m)",
-                STATUS_ATTITUDE: f"|cos phi| or |cos theta| < {COS_MIN:g} (Eqs. 7, 34 singular)",
-            }.get(s, "unknown status")
-            return head + f"controller status {s}: {what}"
-        if code == HEALTH_THRUST:
-            T = float(np.asarray(self.plant.thrust(x[k, sig.V], u[k, sig.COL])).item())
-            return head + f"plant thrust T_m = {T:.4g} N <= 0 at the commanded collective"
-        return head + f"health code {code}"  # pragma: no cover
-
 
 #: Length of the ``plant`` input of a parametric :class:`ClosedLoop`.
 N_PLANT_PARAMETERS = len(PARAMETER_NAMES) + N_DISTURBANCE_PARAMETERS

@@ -22,7 +22,14 @@ after it to NaN (``x[k+1:]``, ``controller_state[k+1:]``, ``u[k:]``, ``aux[k:]``
 ``status[k+1:] = -1``). Nothing is raised: a diverged run is a result.
 """
 
+import casadi as ca
+import numpy as np
+
+from .. import signals as sig
+from ..model.linearization import REF_SIZE
+
 __all__ = [
+    "state_check_function",
     "HEALTH_ATTITUDE",
     "HEALTH_CODES",
     "HEALTH_CONTROLLER",
@@ -48,3 +55,21 @@ HEALTH_CODES = {
     HEALTH_CONTROLLER: "controller status != 0",
     HEALTH_THRUST: "plant thrust T_m <= 0",
 }
+
+
+def state_check_function(nx: int, divergence_bound: float) -> ca.Function:
+    """``state_check(x, ref) -> code``: health codes 1-3 of a plant state (``nx`` entries), or 0.
+
+    Non-finite (``sum |x| < inf`` fails, true for NaN and inf), position error above
+    ``divergence_bound`` (m), or ``max(|phi|, |theta|) >= pi/2`` (Assumption 6).
+    """
+    x = ca.SX.sym("x", nx)
+    ref = ca.SX.sym("ref", REF_SIZE)
+    finite = ca.sum1(ca.fabs(x)) < ca.inf
+    far = ca.sumsqr(x[sig.P] - ref[sig.REF_P]) > divergence_bound**2
+    tilted = ca.fmax(ca.fabs(x[sig.PHI]), ca.fabs(x[sig.THETA_ANGLE])) >= np.pi / 2
+    code = ca.if_else(
+        ca.logic_not(finite), HEALTH_NONFINITE,
+        ca.if_else(far, HEALTH_POSITION, ca.if_else(tilted, HEALTH_ATTITUDE, HEALTH_OK)),
+    )
+    return ca.Function("state_check", [x, ref], [code], ["x", "ref"], ["code"])

@@ -106,6 +106,10 @@ class SimResult:
     actuator_bandwidth : ndarray (4,) or None
         The servo bandwidths, rad/s (NaN where unknown); None when the run has no actuator
         model. Its Hz value is the high-frequency cut-off of :mod:`.metrics`.
+    measurement : ndarray (N, 12) or None
+        What the controller saw at each sample (:data:`workbench.signals.MEASUREMENT`) when
+        the scenario has a sensor model (noise, bias, latency, hold); None for ideal sensors,
+        where it is ``x[:-1, :12]``.
     timing : dict
         Seconds: ``prepare`` (reference and wind samples, initial state), ``build``
         (building / compiling / loading the Function; ~0 when already built), ``run`` (the
@@ -135,6 +139,7 @@ class SimResult:
     timing: dict = field(default_factory=dict)
     actuator_rate_limit: np.ndarray | None = None
     actuator_bandwidth: np.ndarray | None = None
+    measurement: np.ndarray | None = None
 
     command_names = sig.COMMAND.names
 

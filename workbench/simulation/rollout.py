@@ -86,7 +86,8 @@ def _python_loop(fn: ca.Function, x0, c0, refs, winds, extra=()):
 def _chunked(fn: ca.Function, M: int, x0, c0, refs, winds, extra=()):
     """Evaluate a rollout Function of ``M`` samples over the horizon, through its buffer.
 
-    ``extra`` are inputs held over the horizon (the ``plant`` of a parametric loop).
+    ``extra`` are inputs held over the horizon (the ``plant`` of a parametric loop);
+    ``winds`` is the per-sample input (the wind, or the ``exo`` of a loop with sensors).
 
     The inputs and outputs of ``fn`` are dense column-major (rows x M) matrices, i.e. the
     C-contiguous (M x rows) NumPy arrays used here: the results are written in place, the
@@ -98,12 +99,12 @@ def _chunked(fn: ca.Function, M: int, x0, c0, refs, winds, extra=()):
     R = np.empty((L, REF_SIZE))
     R[:N] = refs
     R[N:] = refs[-1]
-    W = np.empty((L, 2))
+    W = np.empty((L, winds.shape[1]))
     W[:N] = winds
     W[N:] = winds[-1]
     sizes = [fn.size1_out(i) for i in range(fn.n_out())]
     extra = [np.ascontiguousarray(e, dtype=float) for e in extra]
-    expected_in = [x0.size, c0.size, REF_SIZE * M, 2 * M] + [e.size for e in extra]
+    expected_in = [x0.size, c0.size, REF_SIZE * M, W.shape[1] * M] + [e.size for e in extra]
     if fn.n_in() != len(expected_in) or [fn.nnz_in(i) for i in range(fn.n_in())] != expected_in or [fn.size2_out(i) for i in range(fn.n_out())] != [M] * len(sizes):
         raise SimulationError("the rollout Function does not have the expected signature")
     n_in = len(expected_in)

@@ -1,0 +1,152 @@
+"""The loop around the controller as it runs on a helicopter: servos, sensors, delays.
+
+:class:`~workbench.simulation.closed_loop.ClosedLoop` simulates the plant with the actuator
+model of its airframe (:class:`workbench.model.actuators.ActuatorModel`: quantisation, servo
+dynamics with rate limits, integrated by the same RK4 steps as the rotor) and the sensor and
+timing model of its scenario (:class:`workbench.simulation.sensors.SensorModel`: noise,
+bias, latency, slower sensors held, a computation delay). This module owns the layout of
+the loop's state beyond the plant and the per-sample inputs those models need.
+
+The loop state ``x`` (what the rollout accumulates)::
+
+    x = [plant state (nx) | servo states (n_servo) | memory]
+    memory = [held readings (12, if a group is read every > 1 samples)
+              | readings of the last L samples, newest first (12 L, L = max latency)
+              | the command computed last sample (4, if computation_delay = 1)]
+
+The physical part (plant and servos) is what a :class:`~workbench.simulation.result.SimResult`
+holds; the memory is the loop's bookkeeping and is dropped from results.
+
+The per-sample input ``exo`` of a loop with sensors::
+
+    exo = [wind (2) | noise (12) | updates (12)]
+
+(:meth:`SensorModel.noise`, :meth:`SensorModel.updates`); an ideal-sensor loop takes the
+wind alone, as the paper's loop always did. One sample, in the order of the
+:mod:`workbench.simulation.sensors` docstring: read or hold, latency, control, delay, then
+quantise and integrate the plant with its servos over the sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .. import signals as sig
+from .sensors import SensorModel
+
+__all__ = ["LoopLayout", "exogenous_samples", "initial_memory", "sense"]
+
+#: Entries of the measurement (the rigid-body state, Assumption 2).
+N_MEAS = len(sig.MEASUREMENT)
+
+
+@dataclass(frozen=True)
+class LoopLayout:
+    """Sizes of the loop state beyond the plant (module docstring)."""
+
+    n_plant: int
+    n_servo: int
+    n_held: int
+    n_history: int
+    n_delay: int
+
+    @classmethod
+    def of(cls, n_plant: int, n_servo: int, sensors: SensorModel) -> LoopLayout:
+        held = N_MEAS if np.any(sensors.every_vector() > 1) else 0
+        return cls(n_plant, n_servo, held, N_MEAS * sensors.max_latency, len(sig.COMMAND) if sensors.computation_delay else 0)
+
+    @property
+    def n_physical(self) -> int:
+        """Plant and servo states: what results keep."""
+        return self.n_plant + self.n_servo
+
+    @property
+    def n_memory(self) -> int:
+        return self.n_held + self.n_history + self.n_delay
+
+    @property
+    def n_total(self) -> int:
+        return self.n_physical + self.n_memory
+
+    @property
+    def held(self) -> slice:
+        a = self.n_physical
+        return slice(a, a + self.n_held)
+
+    @property
+    def history(self) -> slice:
+        a = self.n_physical + self.n_held
+        return slice(a, a + self.n_history)
+
+    @property
+    def delayed_command(self) -> slice:
+        a = self.n_physical + self.n_held + self.n_history
+        return slice(a, a + self.n_delay)
+
+    def memory_names(self) -> tuple[str, ...]:
+        meas = sig.MEASUREMENT.names
+        names = [f"held[{n}]" for n in meas][: self.n_held]
+        for j in range(self.n_history // N_MEAS):
+            names += [f"reading[k-{j + 1}][{n}]" for n in meas]
+        names += [f"command[k-1][{n}]" for n in sig.COMMAND.names][: self.n_delay]
+        return tuple(names)
+
+
+def sense(sensors: SensorModel, layout: LoopLayout, x, noise, updates):
+    """The measurement the controller sees at this sample, and the memory's next readings.
+
+    Parameters
+    ----------
+    sensors : SensorModel
+    layout : LoopLayout
+    x : casadi.MX
+        The loop state (module docstring).
+    noise, updates : casadi.MX
+        This sample's rows of :meth:`SensorModel.noise` and :meth:`SensorModel.updates` (12 each).
+
+    Returns
+    -------
+    seen : casadi.MX (12)
+        ``reading_{k - latency[i]}[i]`` (:mod:`workbench.simulation.sensors`).
+    memory_next : list of casadi.MX
+        The held readings and the history of the next sample (the delayed command is the
+        caller's).
+    """
+    fresh = x[: N_MEAS] + ca.DM(sensors.bias_vector()) + noise
+    if layout.n_held:
+        # flags are exactly 0 or 1, so the blend is exact for finite readings
+        reading = updates * fresh + (1 - updates) * x[layout.held]
+    else:
+        reading = fresh
+    hist = x[layout.history]
+    L = layout.n_history // N_MEAS
+    lat = sensors.latency_vector()
+    seen = []
+    for i in range(N_MEAS):
+        seen.append(reading[i] if lat[i] == 0 else hist[(int(lat[i]) - 1) * N_MEAS + i])
+    seen = ca.vertcat(*seen)
+    memory_next = [reading] if layout.n_held else []
+    if L:
+        memory_next.append(ca.vertcat(reading, hist[: (L - 1) * N_MEAS]))
+    return seen, memory_next
+
+
+def initial_memory(sensors: SensorModel, layout: LoopLayout, x0: np.ndarray, noise0: np.ndarray,
+                   command0: np.ndarray) -> np.ndarray:
+    """The memory before sample 0: every earlier reading is ``reading_0`` (``x0`` with bias and
+    the first noise row), the command of sample -1 the hover trim ``command0``."""
+    reading0 = np.asarray(x0[:N_MEAS], dtype=float) + sensors.bias_vector() + np.asarray(noise0, dtype=float)
+    parts = [reading0] if layout.n_held else []
+    parts += [np.tile(reading0, layout.n_history // N_MEAS)]
+    if layout.n_delay:
+        parts.append(np.asarray(command0, dtype=float))
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def exogenous_samples(winds: np.ndarray, sensors: SensorModel) -> np.ndarray:
+    """The ``exo`` input of every sample, (N, 26): wind, sensor noise, read flags."""
+    N = winds.shape[0]
+    return np.ascontiguousarray(np.hstack([winds, sensors.noise(N), sensors.updates(N)]), dtype=float)
