@@ -189,10 +189,10 @@ class ClosedLoop:
         states at rest; docs/paper-notes.md#open-initial-state) with the servos at the trim
         commands, and the controller's initial state (copies). With a sensor model, ``x0``
         ends with the loop's memory before sample 0, whose readings carry ``noise0`` (the
-        first row of the noise; default zero)."""
+        first row of bias plus noise of the ``exo`` input; default: the bias alone)."""
         x0, c0 = self._initial[0].copy(), self._initial[1].copy()
         if self.layout.n_memory:
-            n0 = np.zeros(N_MEAS) if noise0 is None else noise0
+            n0 = self.sensors.bias_vector() if noise0 is None else noise0
             x0 = np.concatenate([x0, initial_memory(self.sensors, self.layout, x0, n0, self._trim.commands)])
         return x0, c0
 

@@ -19,9 +19,12 @@ holds; the memory is the loop's bookkeeping and is dropped from results.
 
 The per-sample input ``exo`` of a loop with sensors::
 
-    exo = [wind (2) | noise (12) | updates (12)]
+    exo = [wind (2) | bias + noise (12) | updates (12)]
 
-(:meth:`SensorModel.noise`, :meth:`SensorModel.updates`); an ideal-sensor loop takes the
+(:meth:`SensorModel.bias_vector`, :meth:`SensorModel.noise`, :meth:`SensorModel.updates`):
+the bias and the noise are data, so one built loop serves every sigma and bias (a
+campaign's perturbations); latency, hold and computation delay shape the loop's memory and
+are built in. An ideal-sensor loop takes the
 wind alone, as the paper's loop always did. One sample, in the order of the
 :mod:`workbench.simulation.sensors` docstring: read or hold, latency, control, delay, then
 quantise and integrate the plant with its servos over the sample.
@@ -105,7 +108,8 @@ def sense(sensors: SensorModel, layout: LoopLayout, x, noise, updates):
     x : casadi.MX
         The loop state (module docstring).
     noise, updates : casadi.MX
-        This sample's rows of :meth:`SensorModel.noise` and :meth:`SensorModel.updates` (12 each).
+        This sample's bias plus its row of :meth:`SensorModel.noise`, and its row of
+        :meth:`SensorModel.updates` (12 each).
 
     Returns
     -------
@@ -115,7 +119,7 @@ def sense(sensors: SensorModel, layout: LoopLayout, x, noise, updates):
         The held readings and the history of the next sample (the delayed command is the
         caller's).
     """
-    fresh = x[: N_MEAS] + ca.DM(sensors.bias_vector()) + noise
+    fresh = x[: N_MEAS] + noise
     if layout.n_held:
         # flags are exactly 0 or 1, so the blend is exact for finite readings
         reading = updates * fresh + (1 - updates) * x[layout.held]
@@ -136,9 +140,10 @@ def sense(sensors: SensorModel, layout: LoopLayout, x, noise, updates):
 
 def initial_memory(sensors: SensorModel, layout: LoopLayout, x0: np.ndarray, noise0: np.ndarray,
                    command0: np.ndarray) -> np.ndarray:
-    """The memory before sample 0: every earlier reading is ``reading_0`` (``x0`` with bias and
-    the first noise row), the command of sample -1 the hover trim ``command0``."""
-    reading0 = np.asarray(x0[:N_MEAS], dtype=float) + sensors.bias_vector() + np.asarray(noise0, dtype=float)
+    """The memory before sample 0: every earlier reading is ``reading_0`` (``x0`` plus
+    ``noise0``, the first row of bias plus noise of the ``exo`` input), the command of sample
+    -1 the hover trim ``command0``."""
+    reading0 = np.asarray(x0[:N_MEAS], dtype=float) + np.asarray(noise0, dtype=float)
     parts = [reading0] if layout.n_held else []
     parts += [np.tile(reading0, layout.n_history // N_MEAS)]
     if layout.n_delay:
@@ -147,6 +152,7 @@ def initial_memory(sensors: SensorModel, layout: LoopLayout, x0: np.ndarray, noi
 
 
 def exogenous_samples(winds: np.ndarray, sensors: SensorModel) -> np.ndarray:
-    """The ``exo`` input of every sample, (N, 26): wind, sensor noise, read flags."""
+    """The ``exo`` input of every sample, (N, 26): wind, sensor bias plus noise, read flags."""
     N = winds.shape[0]
-    return np.ascontiguousarray(np.hstack([winds, sensors.noise(N), sensors.updates(N)]), dtype=float)
+    return np.ascontiguousarray(
+        np.hstack([winds, sensors.bias_vector() + sensors.noise(N), sensors.updates(N)]), dtype=float)
