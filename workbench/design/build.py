@@ -256,6 +256,7 @@ class Design:
             sample_time=self.sample_time,
             actuator_lower=self.airframe.actuator_lower,
             actuator_upper=self.airframe.actuator_upper,
+            rate_limit=self.airframe.actuator_model().rate_limits,
         )
 
 
