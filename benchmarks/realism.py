@@ -1,0 +1,105 @@
+"""Benchmark: the realistic closed loop against the ideal one (the issue: within 1.5x).
+
+The paper study's PP + output ISM design (designs/jiang2019/pp_output_ism.yaml) on the
+scenario of Sec. 4 (30 s of Eq. (39) at Ts = 1 ms, printed Delta of Eq. (37), exact wind,
+flapping of Eq. (38)). Two loops, timed in the same process, compiled rollout only (warm:
+the library is built and one run made before timing, so compile time is excluded):
+
+* ideal: Table 1 (models/jiang2019.yaml), ideal sensors: the paper's loop;
+* realistic: the airframe with servos (models/jiang2019_servos.yaml: servo dynamics, rate and
+  amplitude limits, quantisation) and sensors with noise on every group, latency 2 and a read
+  every 5 samples on position, computation delay 1.
+
+Printed: the median of ``--repeat`` runs of each (SimResult.timing["run"], the rollout
+alone, and the whole ``run`` call), their ratio against the ideal baseline, and the sizes that
+explain it (SX instructions per sample, loop state, exo input width, C source size).
+
+Run:  .venv/bin/python benchmarks/realism.py [--repeat 15] [--duration 30]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from workbench.design import load_design
+from workbench.model import load_airframe
+from workbench.simulation import DEFAULT_CHUNK, ClosedLoop, Scenario
+from workbench.simulation.sensors import SensorChannel, SensorModel
+
+SENSORS = SensorModel(
+    position=SensorChannel(sigma=0.02, latency=2, every=5),
+    velocity=SensorChannel(sigma=0.05),
+    attitude=SensorChannel(sigma=0.002),
+    body_rates=SensorChannel(sigma=0.01),
+    computation_delay=1,
+    seed=1,
+)
+
+
+def ms(s: float) -> str:
+    return f"{1e3 * s:8.2f} ms"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--design", default="pp_output_ism")
+    ap.add_argument("--duration", type=float, default=30.0)
+    ap.add_argument("--repeat", type=int, default=15)
+    args = ap.parse_args(argv)
+
+    import casadi as ca
+
+    print(f"casadi {ca.__version__}, numpy {np.__version__}, python {sys.version.split()[0]}")
+    path = ROOT / "designs" / "jiang2019" / f"{args.design}.yaml"
+    cases = {
+        "ideal": (load_design(path, airframe=load_airframe(ROOT / "models" / "jiang2019.yaml")),
+                  Scenario(duration=args.duration)),
+        "realistic": (load_design(path, airframe=load_airframe(ROOT / "models" / "jiang2019_servos.yaml")),
+                      Scenario(duration=args.duration, sensors=SENSORS)),
+    }
+    rows = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, (design, sc) in cases.items():
+            loop = ClosedLoop.for_scenario(design, sc)
+            t0 = time.perf_counter()
+            comp = loop.compiled(DEFAULT_CHUNK, cache_dir=tmp)
+            t_build = time.perf_counter() - t0
+            first = loop.run(sc, backend="compiled", cache_dir=tmp)  # warm-up, not timed
+            assert not first.diverged, (name, first.divergence_reason)
+            run, total = [], []
+            for _ in range(args.repeat):
+                t0 = time.perf_counter()
+                r = loop.run(sc, backend="compiled", cache_dir=tmp)
+                total.append(time.perf_counter() - t0)
+                run.append(r.timing["run"])
+            rows[name] = dict(
+                run=statistics.median(run), total=statistics.median(total), build=t_build,
+                sx=loop.step_expanded.n_instructions(), n_state=loop.layout.n_total, n_exo=loop.n_exo,
+                n_ctrl=loop.controller.n_state, c_bytes=comp.source_size, N=sc.n_steps(loop.sample_time),
+            )
+    base = rows["ideal"]
+    print(f"design {args.design}, {base['N']} samples ({args.duration:g} s at 1 ms), compiled rollout, "
+          f"chunk {DEFAULT_CHUNK}, median of {args.repeat}")
+    print(f"{'loop':10s} {'rollout':>11s} {'ratio':>6s} {'run()':>11s} {'ratio':>6s} {'SX/sample':>9s} "
+          f"{'x':>3s} {'ctrl':>4s} {'exo':>3s} {'C bytes':>9s} {'build':>9s}")
+    for name, r in rows.items():
+        print(f"{name:10s} {ms(r['run'])} {r['run'] / base['run']:6.2f} {ms(r['total'])} "
+              f"{r['total'] / base['total']:6.2f} {r['sx']:9d} {r['n_state']:3d} {r['n_ctrl']:4d} {r['n_exo']:3d} "
+              f"{r['c_bytes']:9d} {r['build']:8.1f}s")
+    ratio = rows["realistic"]["run"] / base["run"]
+    print(f"realistic / ideal rollout: {ratio:.2f}x (target <= 1.5x: {'met' if ratio <= 1.5 else 'NOT met'})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
