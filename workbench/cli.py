@@ -36,32 +36,57 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     from .design.build import load_design
     from .verification.checks import verify
 
-    result = verify(load_design(args.design))
+    if args.study is None:
+        result = verify(load_design(args.design))
+    else:  # the study's airframe and scenario (its plant settings and sensors), as run_study builds it
+        from .study import load_study
+
+        study = load_study(args.study)
+        result = verify(load_design(args.design, airframe=study.airframe), study.scenario)
     print(result.to_json() if args.json else result.to_text())
     return 0 if result.passed else 1
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
+    """Exit 0 every design of every study ran, 1 a design failed (reports written), 2 bad input
+    (every study, directory and option checked before anything runs: nothing written)."""
     from tqdm import tqdm
 
     from .campaign.run import load_campaign
-    from .report import compare
+    from .report import compare, compare_side_by_side
     from .study import load_study
 
-    study = load_study(args.study)
+    if len(args.output) != len(args.study):
+        raise ConfigError(f"-o/--output: expected one report directory per study ({len(args.study)}), "
+                          f"found {len(args.output)}")
+    if len(args.study) > 1 and args.campaign is not None:
+        raise ConfigError("--campaign adds a campaign to the report of one study: expected one study with it")
+    if len(args.study) == 1 and args.side_by_side is not None:
+        raise ConfigError("--side-by-side shows several studies: expected two or more studies with it")
+    studies = [load_study(s) for s in args.study]
     if args.series_every < 1:
         raise ConfigError(f"--series-every: expected an integer >= 1, found {args.series_every}")
     campaign = None if args.campaign is None else load_campaign(args.campaign)
-    with tqdm(total=len(study.design_paths), desc="designs", unit="design", disable=args.quiet) as bar:
+    total = sum(len(s.design_paths) for s in studies)
+    with tqdm(total=total, desc="designs", unit="design", disable=args.quiet) as bar:
 
         def progress(index, total, name, stage):
             bar.set_postfix_str(f"{name}: {stage}")
             if stage in ("done", "failed"):
                 bar.update(1)
 
-        comparison = compare(study, args.output, campaign=campaign, series_every=args.series_every,
-                             progress=progress)
-    print(comparison.to_text())
+        if len(studies) == 1:
+            comparison = compare(studies[0], args.output[0], campaign=campaign, series_every=args.series_every,
+                                 progress=progress)
+        else:
+            comparison = compare_side_by_side(studies, args.output, side_by_side_dir=args.side_by_side,
+                                              series_every=args.series_every, progress=progress)
+    if len(studies) == 1:
+        print(comparison.to_text())
+    else:
+        for c in comparison.comparisons:
+            print(f"{c.to_text()}\n")
+        print(comparison.to_text())
     failures = comparison.failure_summary()
     if failures is not None:  # a design without a result: the report is written, the run is not a success
         print(f"error: {failures}", file=sys.stderr)
@@ -152,12 +177,18 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("verify", help="numerical checks of a design (exit 0 all pass, 1 a check fails, 2 bad input)")
     p.add_argument("design", type=Path, help="design YAML file (designs/**.yaml)")
     p.add_argument("--json", action="store_true", help="print the checks as JSON")
+    p.add_argument("--study", type=Path, metavar="STUDY", help="judge the loop in this study's airframe and scenario "
+                   "(substeps, flapping, uncertainty, sensors) instead of the paper's ideal plant")
     p.set_defaults(func=_cmd_verify)
 
     p = sub.add_parser("compare", help="simulate the designs of a study and write an HTML report (exit 0 every "
                        "design ran, 1 a design failed to synthesise or simulate, 2 bad input)")
-    p.add_argument("study", type=Path, help="study YAML file (designs/**/study.yaml)")
-    p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="report directory")
+    p.add_argument("study", type=Path, nargs="+", help="study YAML file (designs/**/study.yaml); several: "
+                   "the same designs in several worlds, one report each, shown side by side")
+    p.add_argument("-o", "--output", type=Path, required=True, action="append", metavar="DIR",
+                   help="report directory; one -o per study, in the studies' order")
+    p.add_argument("--side-by-side", type=Path, metavar="DIR", help="with several studies: write side_by_side.html "
+                   "and side_by_side.csv here (design by design, world beside world; links each report)")
     p.add_argument("--campaign", type=Path, metavar="DIR", help="add the robustness section of a montecarlo campaign directory")
     p.add_argument("--series-every", type=int, default=10, metavar="K", help="keep every K-th sample in the time series files (default 10)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -209,6 +209,13 @@ class Design:
     def sample_time(self) -> float:
         return self.spec.sample_time
 
+    @property
+    def margin_thresholds(self) -> dict[str, float]:
+        """The design file's ``verification`` overrides of the margin thresholds of ``verify``
+        (keys of ``workbench.verification.margins.MarginThresholds``; empty: the defaults).
+        A mapping, not a MarginThresholds: the design stage does not import verification."""
+        return {} if self.spec.verification is None else self.spec.verification.overrides()
+
     def __repr__(self) -> str:
         return (f"Design({self.name!r}, airframe={self.airframe.name!r}, Ts={self.sample_time:g}, "
                 f"position={self.position.summary}, yaw={self.yaw.summary})")

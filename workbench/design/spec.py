@@ -8,6 +8,10 @@ subsystem (position, Eq. 29; yaw, Eq. 30) either
   sliding law ``second_order`` (Eq. 23) or ``boundary_layer`` (Sec. 4.1.5)), or
 * ``backstepping`` gains, with the disturbance ``observer`` of Sec. 4.1.6 (BSDO).
 
+An optional ``verification`` section overrides the margin thresholds of ``verify``
+(:class:`VerificationSpec`; the defaults live in
+``workbench.verification.margins.MarginThresholds``).
+
 Per-axis numbers (poles, weights, gains of length r, the chain length) are applied to
 every axis of the chain (the position system is three identical axes, Eq. 29).
 """
@@ -17,7 +21,7 @@ from __future__ import annotations
 from os import PathLike
 from typing import Annotated, Any, Literal
 
-from pydantic import BeforeValidator, Field, field_validator, model_validator
+from pydantic import AfterValidator, BeforeValidator, Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from ..config import Frozen, PositiveReal, Real, c_identifier_problem, found, read_yaml_file, validate
@@ -41,6 +45,7 @@ __all__ = [
     "SecondOrderSpec",
     "SlidingLawSpec",
     "Vector",
+    "VerificationSpec",
     "load_spec",
 ]
 
@@ -167,6 +172,32 @@ class ObserverSpec(Frozen):
     k_f: PositiveReal
 
 
+def _disk_alpha(value: float) -> float:
+    if not value < 2.0:
+        raise PydanticCustomError("not_disk_margin", "expected a disk margin alpha < 2 (no balanced disk is that "
+                                  "large), found {found}", {"found": repr(value)})
+    return value
+
+
+DiskAlpha = Annotated[PositiveReal, AfterValidator(_disk_alpha)]
+
+
+class VerificationSpec(Frozen):
+    """Margin thresholds of ``verify`` at the plant input. A key left out keeps the default of
+    ``workbench.verification.margins.MarginThresholds`` (6 dB, 45 deg, disk 2/3, 2 samples);
+    null is not a value. The keys are those of ``MarginThresholds`` (a test checks it)."""
+
+    gain_margin_db: PositiveReal = Field(default=None, description="gain margin per loop break, dB")
+    phase_margin_deg: PositiveReal = Field(default=None, description="phase margin per loop break, deg")
+    disk_margin_loop: DiskAlpha = Field(default=None, description="disk margin alpha per loop break (< 2)")
+    disk_margin_all: DiskAlpha = Field(default=None, description="simultaneous disk margin alpha (< 2)")
+    delay_margin_samples: PositiveReal = Field(default=None, description="delay margin common to all inputs, samples")
+
+    def overrides(self) -> dict[str, float]:
+        """The keys the file sets, with their values."""
+        return {k: float(getattr(self, k)) for k in sorted(self.model_fields_set)}
+
+
 class DesignSpec(Frozen):
     """A controller design file."""
 
@@ -177,6 +208,7 @@ class DesignSpec(Frozen):
     position: ChannelSpec
     yaw: ChannelSpec
     observer: ObserverSpec | None = None
+    verification: VerificationSpec | None = None
 
     @field_validator("name")
     @classmethod

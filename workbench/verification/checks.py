@@ -1,11 +1,10 @@
 """Numerical verification of a design: each check with its value, threshold and verdict.
 
-Checks, per error subsystem (position, Eq. 29; yaw, Eq. 30):
+Checks, per error subsystem (position, Eq. 29; yaw, Eq. 30), on the design's linear error
+systems:
 
 * ``hurwitz``: the largest real part of eig(A + B K) (for BSDO: of the closed loop of the
   error chain with its observers), must be < 0;
-* ``sampled_stability``: the spectral radius of the sampled loop (plant held by a ZOH at the
-  design's Ts, the law's linear part at the samples), must be < 1;
 * ``gb_condition`` (ISM): det and condition number of G B (Eq. 21 needs G B invertible);
 * ``output_residual`` (ISM): the steady output residual of Theorem 2,
   ||C (A+BK)^-1 [-B (GB)^-1 G B_d + B_d]||_F, must vanish (< 1e-9) for the output manifold
@@ -20,6 +19,26 @@ Checks, per error subsystem (position, Eq. 29; yaw, Eq. 30):
   the equivalent control reshapes the disturbance path, so the LMI's bound does not carry
   over.
 
+Checks of channel ``loop``, on the loop that runs (:mod:`workbench.simulation.linear`: the
+simulated step, the plant's RK4 at its step, the servos and sensors of the scenario and the
+controller Function, linearised at hover by CasADi):
+
+* ``sampled_stability``: the spectral radius of the Jacobian J of the step, must be < 1 by
+  more than :data:`UNIT_CIRCLE_TOL` (an eigenvalue on the unit circle to rounding fails); the
+  detail names the dominant state, the eigenvalues on the circle, the plant step, the
+  actuators and the sensors. Where CasADi's derivative is not finite at hover (the
+  boundary-layer law's ``norm_2`` at q = 0 gives 0/0) J is taken by central differences of
+  the same step Function, and the detail says so;
+* at the plant input (the loop broken there, :class:`~workbench.verification.margins.BrokenLoop`),
+  only when ``sampled_stability`` passes (otherwise one ``margins`` info check says why):
+  ``disk_margin`` per input and ``all`` (simultaneous), ``gain_margin`` and
+  ``phase_margin`` per input, ``delay_margin`` common to all inputs, against
+  :class:`~workbench.verification.margins.MarginThresholds` (defaults, then the design file's
+  ``verification:`` section, then the ``thresholds`` argument of :func:`verify`).
+
+A value that is infinite (a phase margin without gain crossover, say) is ``null`` in
+:meth:`Verification.to_json` (strict JSON) and its detail says ``value inf``.
+
 In a notebook a :class:`Verification` shows as one line (its verdict and counts) or as the
 checks table with value, threshold and verdict (``_repr_html_``).
 """
@@ -27,20 +46,40 @@ checks table with value, threshold and verdict (``_repr_html_``).
 from __future__ import annotations
 
 import json
+import math
 from collections import Counter
-from dataclasses import asdict, dataclass, field
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, replace
 from html import escape
 
 import casadi as ca
 import numpy as np
-from scipy.linalg import expm
 
 from ..design.build import ChannelDesign, Design
 from ..design.ism import BoundaryLayerLaw, SecondOrderLaw, theorem2_residual
 from ..design.synthesis import hinf_norm
+from ..errors import ConfigError
 from ..notebook import html_table
+from ..simulation.closed_loop import ClosedLoop
+from ..simulation.linear import LoopLinearization, hover_fixed_point, linearize_loop
+from ..simulation.references import hover
+from ..simulation.scenario import Scenario
+from ..simulation.sensors import GROUPS
+from .margins import BrokenLoop, MarginThresholds, frequency_grid, margin_checks, thresholds_from_mapping
 
-__all__ = ["Check", "Verification", "verify"]
+__all__ = ["Check", "MARGIN_GRID_PER_DECADE", "UNIT_CIRCLE_TOL", "Verification", "verify"]
+
+#: ``sampled_stability`` passes when the spectral radius is below 1 - UNIT_CIRCLE_TOL: an
+#: eigenvalue on the unit circle (PP at Ts = 40 ms, the ISM integrals) comes out as
+#: 1 +- 1e-15 and must not pass by rounding; a real pole this close to the circle would be
+#: slower than 1e-9 / Ts rad/s (1e-6 rad/s at 1 ms).
+UNIT_CIRCLE_TOL = 1e-9
+
+#: Frequency grid of the disk and delay margins in verify (points per decade; margins.py
+#: uses 400). The minima and crossings are refined between grid points (Brent), so the
+#: grid only has to bracket them: at 25 per decade every margin of pp agrees with the
+#: 400-per-decade one to 1e-13 (tests/test_verify_loop.py), at a sixteenth of the time.
+MARGIN_GRID_PER_DECADE = 25
 
 
 @dataclass(frozen=True)
@@ -115,7 +154,8 @@ class Verification:
         }
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict(), indent=2, allow_nan=True)
+        """Strict JSON: a value that is not finite is null (its detail says ``value inf``)."""
+        return json.dumps(_finite_or_null(self.to_dict()), indent=2, allow_nan=False)
 
     def to_text(self) -> str:
         rows = [("channel", "check", "value", "threshold", "verdict", "detail")]
@@ -153,13 +193,6 @@ def _channel_checks(label: str, ch: ChannelDesign, Ts: float) -> list[Check]:
     worst = float(np.max(eig.real))
     shown = ", ".join(f"{z.real:.4g}{z.imag:+.3g}j" if abs(z.imag) > 1e-9 else f"{z.real:.4g}" for z in sorted(set(np.round(eig, 9)), key=lambda z: z.real)[-4:])
     out.append(Check(label, "hurwitz", worst, "< 0", worst < 0, f"largest eigenvalues {shown}"))
-    # sampled loop with ZOH at Ts
-    n, m = sys.n, sys.m
-    M = expm(np.block([[sys.A, sys.B], [np.zeros((m, n + m))]]) * Ts)
-    Phi, Gam = M[:n, :n], M[:n, n:]
-    Ad = np.block([[Phi + Gam @ Le, Gam @ Lc], [Me, Mc]])
-    rho = float(np.max(np.abs(np.linalg.eigvals(Ad))))
-    out.append(Check(label, "sampled_stability", rho, "< 1", rho < 1, f"spectral radius of the ZOH loop at Ts = {Ts:g} s"))
     if ch.kind != "ism":
         if ch.gain is not None and ch.gain.gamma is not None:
             out.append(_gamma_check(label, ch))
@@ -220,8 +253,134 @@ def _sliding_hinf_check(label: str, ch: ChannelDesign) -> Check:
                  f"w -> z with the ISM equivalent control (Eq. 26), manifold {ch.manifold}; gamma of the LMI {ch.gain.gamma:.5g}")
 
 
-def verify(design: Design) -> Verification:
-    """Run every check that applies to ``design``; see the module docstring."""
+def _finite_or_null(obj):
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _finite_or_null(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_null(v) for v in obj]
+    return obj
+
+
+def _thresholds(design: Design, thresholds) -> MarginThresholds:
+    """Defaults, then the design file's ``verification:`` section, then ``thresholds``."""
+    if isinstance(thresholds, MarginThresholds):
+        return thresholds
+    if thresholds is not None and not isinstance(thresholds, Mapping):
+        raise ConfigError(f"thresholds: expected a MarginThresholds or a mapping of overrides, "
+                          f"found {type(thresholds).__name__}")
+    where = f"{design.source or design.name}: verification"
+    t = thresholds_from_mapping(design.margin_thresholds, where)  # checked by the schema already
+    return t if thresholds is None else thresholds_from_mapping(asdict(t) | dict(thresholds), "thresholds")
+
+
+def _central_differences(f, points: list[np.ndarray], wrt: list[int], n_out: int) -> list[np.ndarray]:
+    """d(outputs 0..n_out-1, stacked) / d(inputs ``wrt``, stacked) of CasADi Function ``f`` at
+    ``points`` by central differences, step 1e-6 (1 + |x_i|) per entry."""
+    base = [np.asarray(p, dtype=float).ravel() for p in points]
+    sizes = [base[i].size for i in wrt]
+    cols = []
+    for j, i in enumerate(wrt):
+        for k in range(sizes[j]):
+            h = 1e-6 * (1.0 + abs(base[i][k]))
+            plus, minus = [b.copy() for b in base], [b.copy() for b in base]
+            plus[i][k] += h
+            minus[i][k] -= h
+            fp, fm = f(*plus), f(*minus)
+            cols.append(np.concatenate([(np.asarray(fp[o]) - np.asarray(fm[o])).ravel() / (2 * h) for o in range(n_out)]))
+    return np.column_stack(cols)
+
+
+def _finite_difference_linearization(loop: ClosedLoop, lin: LoopLinearization) -> LoopLinearization:
+    """The LoopLinearization of ``loop`` with J, A, B, C, D by central differences of the
+    loop's own step and analysis step at the same hover point (for a step whose CasADi
+    derivative is not finite there)."""
+    x_star, c_star = hover_fixed_point(loop)
+    ref = np.asarray(hover((0.0, 0.0, 0.0), 0.0).function()(0.0)).ravel()  # as hover_fixed_point
+    exo = np.zeros(loop.n_exo)
+    extra = [loop.plant_parameters] if loop.parametric else []
+    J = _central_differences(loop.step_expanded, [x_star, c_star, ref, exo, *extra], [0, 1], 2)
+    broken = loop.analysis_step.expand()
+    a_star = np.asarray(broken(x_star, c_star, ref, exo, np.zeros(broken.size1_in(4)), *extra)[2]).ravel()
+    pts = [x_star, c_star, ref, exo, a_star, *extra]
+    Z = _central_differences(broken, pts, [0, 1], 2)
+    Ba = _central_differences(broken, pts, [4], 2)
+    nz = Z.shape[0]
+    Cz = _central_differences(lambda *a: broken(*a)[2:], pts, [0, 1], 1)
+    Da = _central_differences(lambda *a: broken(*a)[2:], pts, [4], 1)
+    return replace(lin, jacobian=J, A=Z, B=Ba[:nz], C=Cz, D=Da)
+
+
+def _describe_loop(loop: ClosedLoop) -> str:
+    act = loop.actuators
+    if act.is_ideal:
+        a = "ideal actuators"
+    else:
+        kinds = [f"{c.name}: order {c.order}" + (f", rate {c.rate_limit:g}" if c.rate_limit else "")
+                 + (f", q {c.quantization:g} (as identity)" if c.quantization else "") for c in act.channels]
+        a = f"servos ({'; '.join(kinds)})"
+    sens = loop.sensors
+    if sens.is_ideal:
+        s = "ideal sensors"
+    else:
+        parts = [f"{g} latency {c.latency} every {c.every}" for g, c in zip(GROUPS, sens.channels)
+                 if c.latency or c.every != 1]
+        s = f"sensors ({'; '.join(parts) or 'noise/bias only'}; computation delay {sens.computation_delay})"
+    return f"plant RK4 step {loop.plant_step:g} s ({loop.substeps} per sample), {a}, {s}"
+
+
+def _loop_checks(design: Design, scenario: Scenario | None, thresholds: MarginThresholds) -> list[Check]:
+    Ts = design.sample_time
+    scenario = Scenario(duration=Ts) if scenario is None else scenario
+    loop = ClosedLoop.for_scenario(design, scenario)
+    lin = linearize_loop(loop)
+    how = "Jacobian of the simulated step by CasADi AD"
+    if not (np.all(np.isfinite(lin.jacobian)) and all(np.all(np.isfinite(M)) for M in (lin.A, lin.B, lin.C, lin.D))):
+        bad = int(np.sum(~np.isfinite(lin.jacobian)))
+        lin = _finite_difference_linearization(loop, lin)
+        how = (f"Jacobian by central differences of the simulated step (CasADi's derivative has {bad} "
+               "non-finite entries at hover)")
+    eig = np.linalg.eigvals(lin.jacobian)
+    rho = float(np.max(np.abs(eig)))
+    on_circle = np.abs(np.abs(eig) - 1.0) <= UNIT_CIRCLE_TOL
+    w, v = np.linalg.eig(lin.jacobian)
+    circle_states = sorted({lin.state_names[int(np.argmax(np.abs(v[:, k])))] for k in np.flatnonzero(np.abs(np.abs(w) - 1.0) <= UNIT_CIRCLE_TOL)})
+    circle = (f"; {int(np.sum(on_circle))} eigenvalue(s) on the unit circle (states {', '.join(circle_states)})"
+              if np.any(on_circle) else "")
+    passed = rho < 1.0 - UNIT_CIRCLE_TOL
+    out = [Check("loop", "sampled_stability", rho, "< 1", passed,
+                 f"{how}, {lin.jacobian.shape[0]} states; dominant state {lin.dominant_state()}{circle}; "
+                 f"{_describe_loop(loop)}")]
+    if not passed:
+        out.append(Check("loop", "margins", math.nan, "(not computed)", None,
+                         f"the margins at the plant input are not computed: the linearised loop is not "
+                         f"asymptotically stable (spectral radius {rho:.6g}), and margins of such a loop mean nothing"))
+        return out
+    broken = BrokenLoop(lin.A, lin.B, lin.C, lin.D, lin.sample_time)
+    omega = frequency_grid(Ts, MARGIN_GRID_PER_DECADE)
+    for d in margin_checks(broken, thresholds, omega=omega):
+        detail = d["detail"] if math.isfinite(d["value"]) else f"value {d['value']:g}; {d['detail']}"
+        out.append(Check("loop", f"{d['name']}[{d['channel']}]", d["value"], d["threshold"], d["passed"], detail))
+    return out
+
+
+def verify(design: Design, scenario: Scenario | None = None,
+           thresholds: MarginThresholds | Mapping | None = None) -> Verification:
+    """Run every check that applies to ``design``; see the module docstring.
+
+    Parameters
+    ----------
+    design : Design
+    scenario : Scenario, optional
+        The loop's plant settings (substeps, flapping, uncertainty) and sensors; its
+        reference and wind do not matter (the loop is linearised at hover, no wind).
+        Default ``Scenario(duration=Ts)``: the paper's plant, ideal sensors.
+    thresholds : MarginThresholds or mapping, optional
+        A MarginThresholds replaces the thresholds; a mapping overrides some keys of the
+        design file's (``Design.margin_thresholds`` over the defaults).
+    """
     Ts = design.sample_time
     checks = _channel_checks("position", design.position, Ts) + _channel_checks("yaw", design.yaw, Ts)
+    checks += _loop_checks(design, scenario, _thresholds(design, thresholds))
     return Verification(design=design.name, sample_time=Ts, checks=tuple(checks))

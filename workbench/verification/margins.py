@@ -412,8 +412,12 @@ def _db(x: float) -> str:
     return f"{x:+.3g} dB"
 
 
-def margin_checks(loop: BrokenLoop, thresholds: MarginThresholds | None = None) -> list[dict]:
+def margin_checks(loop: BrokenLoop, thresholds: MarginThresholds | None = None,
+                  omega: np.ndarray | None = None) -> list[dict]:
     """Each margin against its threshold, as dicts with the fields of ``checks.Check``.
+
+    ``omega`` is the frequency grid of the disk and delay margins (:func:`frequency_grid` by
+    default; their minima and crossings are refined between grid points).
 
     Values: disk_margin alpha (detail: its gain and phase equivalents), gain_margin dB (the
     smaller in magnitude of the upper and lower margins), phase_margin deg, delay_margin s
@@ -423,7 +427,7 @@ def margin_checks(loop: BrokenLoop, thresholds: MarginThresholds | None = None) 
     t = MarginThresholds() if thresholds is None else thresholds
     Ts = loop.sample_time
     unstable = "" if _stable(loop) else "closed loop unstable; "
-    dm = disk_margins(loop)
+    dm = disk_margins(loop, omega=omega)
     out = []
     for d, need in [(d, t.disk_margin_loop) for d in dm.loops] + [(dm.simultaneous, t.disk_margin_all)]:
         g = disk_equivalents(need)
@@ -441,7 +445,7 @@ def margin_checks(loop: BrokenLoop, thresholds: MarginThresholds | None = None) 
                           b.stable and abs(b.phase_margin_deg) >= t.phase_margin_deg,
                           unstable + f"at crossover {b.crossover:.4g} rad/s; delay margin of this break "
                           f"{b.delay_margin:.4g} s = {b.delay_margin_samples:.3g} samples"))
-    dl = delay_margin(loop)
+    dl = delay_margin(loop, omega=omega)
     need = t.delay_margin_samples * Ts
     out.append(_entry("all", "delay_margin", dl.seconds, f">= {t.delay_margin_samples:g} samples = {need:.4g} s",
                       dl.seconds >= need,
