@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -35,6 +36,7 @@ __all__ = [
     "infrastructure_row",
     "is_failed",
     "read_rows",
+    "realism_text",
     "sample_row",
     "unique_rows",
     "write_sorted",
@@ -50,14 +52,16 @@ ACTUATION_ROW_FIELDS = (*(f"{name}_{c}" for name in ACTUATION_FIELDS if name != 
 ROW_FIELDS = (
     "sample", "design", "rms_position_error", "rms_position_error_window", "max_position_error",
     "rms_yaw_error", "rms_control_total", "chattering_total", "diverged", "divergence_time",
-    "divergence_reason", "wind_seed", "mass_factor", "failure", *ACTUATION_ROW_FIELDS,
+    "divergence_reason", "wind_seed", "mass_factor", "failure", *ACTUATION_ROW_FIELDS, "realism",
 )
+#: The columns of files written before the ``realism`` column (read as rows without it).
+_ACTUATION_FIELDS = ROW_FIELDS[: ROW_FIELDS.index("realism")]
 #: The columns of files written before the actuation columns (read as rows without them).
 _FAILURE_FIELDS = ROW_FIELDS[: ROW_FIELDS.index("failure") + 1]
 #: The columns of files written before the ``failure`` column (read as rows without one).
 _OLD_FIELDS = _FAILURE_FIELDS[:-1]
 #: Headers of earlier versions that are read (and rewritten with every column on resume).
-_EARLIER_FIELDS = (_FAILURE_FIELDS, _OLD_FIELDS)
+_EARLIER_FIELDS = (_ACTUATION_FIELDS, _FAILURE_FIELDS, _OLD_FIELDS)
 
 
 RESULTS = "samples.csv"
@@ -65,7 +69,7 @@ RESULTS = "samples.csv"
 
 def sample_row(sample: Sample, design: str, metrics) -> dict:
     """The row of one sample flown by one design: its :class:`~workbench.simulation.Metrics`
-    and the sample's wind seed and mass factor (:data:`ROW_FIELDS`)."""
+    and the sample's wind seed, mass factor and realism draws (:data:`ROW_FIELDS`)."""
     m = metrics
     return {
         "sample": sample.id,
@@ -83,7 +87,18 @@ def sample_row(sample: Sample, design: str, metrics) -> dict:
         "mass_factor": sample.factors["mass"],
         "failure": "",
         **{k: getattr(m, k) for k in ACTUATION_ROW_FIELDS},
+        "realism": realism_text(sample),
     }
+
+
+def realism_text(sample: Sample) -> str:
+    """The sample's realism draws (:attr:`Sample.realism`) as compact JSON, one line (the
+    ``realism`` column; floats as the shortest text that reads back to the same double);
+    empty for a campaign without ``montecarlo.realism``."""
+    realism = getattr(sample, "realism", None)  # a sample-like record without draws: none
+    if not realism:
+        return ""
+    return json.dumps(realism, separators=(",", ":"), sort_keys=True)
 
 
 def failed_row(sample_id: int, design: str, reason: str) -> dict:
@@ -121,7 +136,7 @@ def _format(v) -> str:
 
 _FLOATS = ("rms_position_error", "rms_position_error_window", "max_position_error", "rms_yaw_error",
            "rms_control_total", "chattering_total", "divergence_time", "mass_factor", *ACTUATION_ROW_FIELDS[:-2])
-_TEXTS = ACTUATION_ROW_FIELDS[-2:]
+_TEXTS = (*ACTUATION_ROW_FIELDS[-2:], "realism")
 
 
 def _parse(row: dict, path: Path, line: int) -> dict:

@@ -34,10 +34,20 @@ from ..study.loading import Study, load_study
 from ..study.run import StudyResult, run_design
 from .manifest import MANIFEST, check_campaign_directory, read_manifest, write_manifest
 from .rows import RESULTS, RowWriter, infrastructure_row, is_failed, read_rows, unique_rows, write_sorted
-from .sampling import draw_sample
+from .sampling import draw_sample, sample_sensors
 from .shipping import WorkerKit, pack_kit, ship_loop
 from .summary import CampaignResult
-from .worker import INFRASTRUCTURE_ERRORS, build_loops, install_kit, run_kit_samples, run_rows, run_samples, worker_name
+from .worker import (
+    INFRASTRUCTURE_ERRORS,
+    build_loops,
+    install_kit,
+    loop_structure,
+    run_kit_samples,
+    run_rows,
+    run_samples,
+    variant_loop,
+    worker_name,
+)
 
 __all__ = [
     "MAX_ROWS",
@@ -233,6 +243,7 @@ def run_campaign(
         if tasks and (ship or local):
             try:
                 loops = build_loops(study)
+                loops |= _variant_loops(study, seed, missing, loops)
                 shipped = {n: ship_loop(loop, DEFAULT_CHUNK, cache_dir=cache) for n, loop in loops.items()}
             except INFRASTRUCTURE_ERRORS as exc:
                 raise CampaignFailed(f"this process ({worker_name()}) cannot build the closed loops: "
@@ -265,6 +276,23 @@ def run_campaign(
         )
     return CampaignResult(study=study, seed=seed, samples=samples, rows=tuple(rows), directory=out,
                           timing={"total": time.perf_counter() - t0})
+
+
+def _variant_loops(study: Study, seed: int, missing: dict[int, list[str]], loops: dict) -> dict:
+    """The loops of every other sensor structure the missing samples fly (a drawn latency:
+    one loop per design and distinct :func:`~workbench.campaign.worker.loop_structure`),
+    keyed ``(design, structure)`` as :func:`~workbench.campaign.worker.loop_for` looks them up."""
+    if study.spec.montecarlo.realism is None or study.spec.montecarlo.realism.sensors is None:
+        return {}
+    nominal = loop_structure(study.scenario.sensors)
+    variants: dict[tuple, object] = {}
+    for sid in sorted(missing):
+        sensors = sample_sensors(study, seed, sid)
+        key = loop_structure(sensors)
+        if key != nominal and key not in variants:
+            variants[key] = sensors
+    return {(name, key): variant_loop(loops[name], sensors) for key, sensors in variants.items()
+            for name in study.design_names}
 
 
 def _execute(study, study_path, shash, seed, n_samples, tasks, rows, missing, results, cache, scheduler, workers,
@@ -446,6 +474,8 @@ def rerun_sample(study_path: str | PathLike[str], seed: int, sample_id: int, *, 
     sample = draw_sample(study, seed, sample_id)
     plant = sample.plant()
     scenario = dataclasses.replace(study.scenario, seed=sample.wind_seed)
+    if sample.sensors is not None:  # montecarlo.realism: the sample's sensors
+        scenario = dataclasses.replace(scenario, sensors=sample.sensors)
     note = f"montecarlo sample {sample_id} (seed {seed}), wind seed {sample.wind_seed}"
     entries = tuple(
         run_design(study, i, scenario=scenario, plant=plant, cache_dir=cache_dir, notes=(note,))

@@ -95,7 +95,7 @@ class WorkerKit:
 
     study: Study
     study_hash: str
-    loops: dict[str, ShippedLoop]
+    loops: dict  # design name -> ShippedLoop; (name, sensor structure) -> the loop of a drawn latency
 
 
 def pack_kit(kit: WorkerKit) -> tuple[bytes, str]:

@@ -16,6 +16,7 @@ the cause, and is never a result.
 
 from __future__ import annotations
 
+import copy
 import ctypes
 import ctypes.util
 import dataclasses
@@ -32,6 +33,7 @@ from ..design.build import load_design
 from ..errors import CodegenError, ConfigError, WorkbenchError
 from ..simulation.closed_loop import ClosedLoop
 from ..simulation.metrics import compute_metrics
+from ..simulation.sensors import SensorModel
 from ..study.loading import Study, load_study
 from .rows import failed_row, infrastructure_row, sample_row
 from .sampling import draw_sample
@@ -41,6 +43,8 @@ __all__ = [
     "INFRASTRUCTURE_ERRORS",
     "build_loops",
     "install_kit",
+    "loop_for",
+    "loop_structure",
     "run_kit_samples",
     "run_rows",
     "run_samples",
@@ -94,6 +98,53 @@ def build_loops(study: Study) -> dict[str, ClosedLoop]:
     return loops
 
 
+# ------------------------------------------------------------------ loops per sensor structure
+def loop_structure(sensors: SensorModel) -> tuple:
+    """What of a sensor model is built into a closed loop (its graph and memory): ideal or
+    not (the size of ``exo``), the latency and read period of each entry, the computation
+    delay. Sigma, bias and the noise seed are data (the ``exo`` input): loops of equal
+    structure are one compiled Function."""
+    return (bool(sensors.is_ideal), tuple(int(v) for v in sensors.latency_vector()),
+            tuple(int(v) for v in sensors.every_vector()), int(sensors.computation_delay))
+
+
+def variant_loop(loop: ClosedLoop, sensors: SensorModel) -> ClosedLoop:
+    """A new (unbuilt) parametric ClosedLoop of ``loop``'s design and plant with ``sensors``
+    (a plain ClosedLoop: a shipped library is for its own loop's structure only)."""
+    fields = {f.name: getattr(loop, f.name) for f in dataclasses.fields(ClosedLoop) if f.init}
+    return ClosedLoop(**(fields | {"sensors": sensors}))
+
+
+def with_sensors(loop: ClosedLoop, sensors: SensorModel) -> ClosedLoop:
+    """``loop`` flying ``sensors`` of its own structure (:func:`loop_structure`): a shallow copy
+    that shares its built Functions and compiled libraries, and draws the ``exo`` input
+    (noise, bias) and states its settings from ``sensors``."""
+    if loop.sensors == sensors:
+        return loop
+    if loop_structure(loop.sensors) != loop_structure(sensors):
+        raise ValueError("with_sensors: the sensors' structure (latency, read periods, delay) is not the loop's")
+    out = copy.copy(loop)
+    object.__setattr__(out, "sensors", sensors)
+    return out
+
+
+def loop_for(loops: dict, name: str, sensors: SensorModel | None):
+    """The loop of design ``name`` for a sample's ``sensors`` (None: the scenario's).
+
+    ``loops[name]`` is the design's loop for the scenario's sensors; ``loops[(name,
+    structure)]`` the one for another :func:`loop_structure` (a latency drawn by the
+    campaign), built by the client, or here (once per process) when missing.
+    """
+    base = loops[name]
+    if sensors is None:
+        return base
+    key = loop_structure(sensors)
+    loop = base if loop_structure(base.sensors) == key else loops.get((name, key))
+    if loop is None:
+        loop = loops[(name, key)] = variant_loop(base, sensors)
+    return with_sensors(loop, sensors)
+
+
 @lru_cache(maxsize=4)
 def _context(study_path: str, study_hash: str, cache_dir: str | None):
     """Per process: the study and its designs' loops (built once), keyed by the study's
@@ -121,9 +172,11 @@ def run_rows(study: Study, loops: dict, seed: int, sample_ids: Sequence[int], na
             continue
         plant = sample.plant()
         scenario = dataclasses.replace(study.scenario, seed=sample.wind_seed)
+        if sample.sensors is not None:
+            scenario = dataclasses.replace(scenario, sensors=sample.sensors)
         for name in names:
             try:
-                res = loops[name].run(
+                res = loop_for(loops, name, sample.sensors).run(
                     scenario, backend="compiled", cache_dir=cache_dir, keep_controller_state=False,
                     design_name=name, plant=plant,
                 )

@@ -49,7 +49,14 @@ from .. import signals as sig
 from ..config import check_real
 from ..errors import ConfigError
 
-__all__ = ["ServoChannel", "ActuatorModel"]
+__all__ = ["ServoChannel", "ActuatorModel", "N_SERVO_PARAMETERS", "SERVO_PARAMETER_NAMES"]
+
+#: The numbers of one channel in :meth:`ActuatorModel.parameters`: its bandwidth parameter
+#: (``time_constant`` of a first-order servo, ``natural_frequency`` of a second-order one),
+#: ``damping`` and ``rate_limit``; 0.0 where the channel has no such number (unused).
+SERVO_PARAMETER_NAMES = ("bandwidth", "damping", "rate_limit")
+#: Entries of :meth:`ActuatorModel.parameters`: 3 per command.
+N_SERVO_PARAMETERS = 3 * 4
 
 _Expr = Any  # a CasADi SX, MX or DM expression
 
@@ -150,6 +157,29 @@ class ServoChannel:
         if self.order == 2:
             wn, zeta = self.natural_frequency, self.damping
             asked = self._clip(wn / (2.0 * zeta) * (u - z[0]))
+            return [z[1], 2.0 * zeta * wn * (asked - z[1])]
+        return []
+
+    def parameters(self) -> list[float]:
+        """``[bandwidth, damping, rate_limit]`` (:data:`SERVO_PARAMETER_NAMES`), 0.0 where absent."""
+        bw = self.time_constant if self.order == 1 else self.natural_frequency
+        return [float(v) if v is not None else 0.0 for v in (bw, self.damping, self.rate_limit)]
+
+    def derivative_parametric(self, z: _Expr, u: _Expr, p: _Expr) -> list[_Expr]:
+        """:meth:`derivative` with this channel's numbers taken from ``p`` (3 entries, the
+        layout of :meth:`parameters`); the structure (order, whether a rate limit acts) is the
+        channel's. The operations are those of :meth:`derivative` in the same order, so equal
+        numbers give equal results."""
+        def clip(rate):
+            if self.rate_limit is None:
+                return rate
+            return ca.fmin(ca.fmax(rate, -p[2]), p[2])
+
+        if self.order == 1:
+            return [clip((u - z[0]) / p[0])]
+        if self.order == 2:
+            wn, zeta = p[0], p[1]
+            asked = clip(wn / (2.0 * zeta) * (u - z[0]))
             return [z[1], 2.0 * zeta * wn * (asked - z[1])]
         return []
 
@@ -258,6 +288,62 @@ class ActuatorModel:
         if self.lower is not None:
             out["limits"] = {c.name: [float(lo), float(hi)] for c, lo, hi in zip(self.channels, self.lower, self.upper)}
         return out
+
+    # -- the servo numbers as data (parametric closed loops) ---------------------------
+
+    #: Entries of :meth:`parameters` (3 per command, :data:`SERVO_PARAMETER_NAMES`).
+    N_PARAMETERS = N_SERVO_PARAMETERS
+
+    def parameters(self) -> np.ndarray:
+        """The servo numbers as a vector, (:attr:`N_PARAMETERS`,) float64: per command in
+        :data:`workbench.signals.COMMAND` order ``[bandwidth, damping, rate_limit]``, where
+        ``bandwidth`` is the time constant (s) of a first-order servo or the natural
+        frequency (rad/s) of a second-order one; 0.0 where the channel has no such number.
+        The input of :meth:`derivative_parametric` (the tail of a parametric closed loop's
+        ``plant`` input)."""
+        return np.array([v for c in self.channels for v in c.parameters()], dtype=float)
+
+    def parameter_names(self) -> tuple[str, ...]:
+        """Names of the entries of :meth:`parameters`, e.g. ``col.bandwidth``."""
+        return tuple(f"{c.name}.{k}" for c in self.channels for k in SERVO_PARAMETER_NAMES)
+
+    def with_parameters(self, params: Any) -> ActuatorModel:
+        """This model with the servo numbers of ``params`` (the layout of :meth:`parameters`);
+        structure, quantisation and amplitude limits kept. Entries a channel does not use
+        are ignored.
+
+        Raises
+        ------
+        ConfigError
+            Not :attr:`N_PARAMETERS` numbers, or a used number that is not finite and positive.
+        """
+        p = np.asarray(params, dtype=float).ravel()
+        if p.shape != (self.N_PARAMETERS,):
+            raise ConfigError(f"params: expected {self.N_PARAMETERS} numbers, found shape {p.shape}")
+        out = []
+        for k, c in enumerate(self.channels):
+            bw, zeta, rate = (float(v) for v in p[3 * k : 3 * k + 3])
+            out.append(ServoChannel(
+                c.name, rate_limit=None if c.rate_limit is None else rate,
+                time_constant=bw if c.order == 1 else None, natural_frequency=bw if c.order == 2 else None,
+                damping=zeta if c.order == 2 else None, quantization=c.quantization))
+        return ActuatorModel(tuple(out), lower=self.lower, upper=self.upper)
+
+    def derivative_parametric(self, z: _Expr, u: _Expr, params: _Expr) -> _Expr:
+        """:meth:`derivative` with the servo numbers an input ``params`` (:attr:`N_PARAMETERS`
+        entries, the layout of :meth:`parameters`), as the airframe's numbers are to
+        :meth:`workbench.model.helicopter.HeliModel.dynamics_parametric`: one expression
+        serves every perturbed servo of the same structure. With ``params =``
+        :meth:`parameters` it gives the numbers of :meth:`derivative`."""
+        z = _column(z, self.n_state, "z")
+        u = _column(u, 4, "u")
+        params = _column(params, self.N_PARAMETERS, "params")
+        out: list[_Expr] = []
+        i = 0
+        for k, c in enumerate(self.channels):
+            out += c.derivative_parametric([z[i + j] for j in range(c.order)], u[k], params[3 * k : 3 * k + 3])
+            i += c.order
+        return ca.vertcat(*out) if out else ca.DM.zeros(0, 1)
 
     # -- the model as CasADi expressions ----------------------------------------------
 

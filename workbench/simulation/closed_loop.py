@@ -87,8 +87,10 @@ class ClosedLoop:
     parametric : bool
         Make the plant's numbers an input ``plant`` of the step and the rollout: the airframe
         parameters (:data:`workbench.model.helicopter.PARAMETER_NAMES`) followed by Delta and B_wind
-        (:func:`workbench.simulation.disturbances.disturbance_parameters`), so that one compiled loop
-        serves every perturbed plant of a campaign. ``airframe`` and ``disturbance`` then
+        (:func:`workbench.simulation.disturbances.disturbance_parameters`) and the servo numbers
+        (:meth:`workbench.model.actuators.ActuatorModel.parameters`; the servos' structure is
+        the loop's ``actuators``), so that one compiled loop serves every perturbed plant of a
+        campaign. ``airframe`` and ``disturbance`` then
         only give the default value :attr:`plant_parameters`. The controller is unchanged:
         it is designed for its own airframe.
 
@@ -134,7 +136,7 @@ class ClosedLoop:
     @cached_property
     def plant_parameters(self) -> np.ndarray:
         """The ``plant`` input of a parametric loop for its own airframe and disturbance."""
-        return plant_parameters(self.airframe, self.disturbance)
+        return plant_parameters(self.airframe, self.disturbance, self.actuators)
 
     # ------------------------------------------------------------------ sizes
     @cached_property
@@ -262,7 +264,8 @@ class ClosedLoop:
         h = self.plant_step
         if self.parametric:
             plant = ca.MX.sym("plant", N_PLANT_PARAMETERS)
-            p, q = plant[0 : len(PARAMETER_NAMES)], plant[len(PARAMETER_NAMES) :]
+            n_p, n_q = len(PARAMETER_NAMES), len(PARAMETER_NAMES) + N_DISTURBANCE_PARAMETERS
+            p, q, a = plant[0:n_p], plant[n_p:n_q], plant[n_q:]
             f_par = self.plant.dynamics_parametric
             lump_par = lumped_disturbance_parametric(nx)
 
@@ -272,6 +275,9 @@ class ClosedLoop:
 
             def thrust(v, col):
                 return self.plant.thrust_parametric(v, col, p)
+
+            def servo_rhs(z, v):  # the servo numbers are data too (ActuatorModel.parameters)
+                return act.derivative_parametric(z, v, a)
 
             extra_in, extra_names = [plant], ["plant"]
         else:
@@ -283,12 +289,13 @@ class ClosedLoop:
                 return f(xx, rotor, dF, dM)
 
             thrust = self.plant.thrust
+            servo_rhs = act.derivative
             extra_in, extra_names = [], []
 
         def rhs(xx):  # the paper's loop unchanged without servos
             if act.is_ideal:
                 return plant_rhs(xx, servo_in)
-            return ca.vertcat(plant_rhs(xx[:nx], act.output(xx[nx:], servo_in)), act.derivative(xx[nx:], servo_in))
+            return ca.vertcat(plant_rhs(xx[:nx], act.output(xx[nx:], servo_in)), servo_rhs(xx[nx:], servo_in))
 
         rotor_now = servo_in if act.is_ideal else act.output(x[nx : lay.n_physical], servo_in)
         thrust_now = thrust(x[sig.V], rotor_now[sig.COL])
@@ -496,14 +503,20 @@ class ClosedLoop:
         timing["assemble"] = time.perf_counter() - t_post
         return result
 
-#: Length of the ``plant`` input of a parametric :class:`ClosedLoop`.
-N_PLANT_PARAMETERS = len(PARAMETER_NAMES) + N_DISTURBANCE_PARAMETERS
+#: Length of the ``plant`` input of a parametric :class:`ClosedLoop`: the airframe's
+#: numbers, Delta and B_wind, the servo numbers (:meth:`ActuatorModel.parameters`).
+N_PLANT_PARAMETERS = len(PARAMETER_NAMES) + N_DISTURBANCE_PARAMETERS + ActuatorModel.N_PARAMETERS
 
 
-def plant_parameters(airframe: Airframe, disturbance: LumpedDisturbance) -> np.ndarray:
+def plant_parameters(airframe: Airframe, disturbance: LumpedDisturbance,
+                     actuators: ActuatorModel | None = None) -> np.ndarray:
     """The ``plant`` input of a parametric :class:`ClosedLoop`: the airframe's numbers
-    (:func:`workbench.model.helicopter.airframe_parameters`) then Delta and B_wind."""
-    return np.concatenate([airframe_parameters(airframe), disturbance.parameters])
+    (:func:`workbench.model.helicopter.airframe_parameters`), Delta and B_wind, then the
+    servo numbers of ``actuators`` (default the airframe's :meth:`Airframe.actuator_model`;
+    :meth:`ActuatorModel.parameters`). A loop uses the servo numbers of the channels its
+    own actuator model has (the structure is built in, the numbers are data)."""
+    act = airframe.actuator_model() if actuators is None else actuators
+    return np.concatenate([airframe_parameters(airframe), disturbance.parameters, act.parameters()])
 
 
 def _controller_and_airframe(design, airframe):

@@ -184,6 +184,7 @@ def study_from_spec(spec: StudySpec, *, base: str | PathLike[str] = ".", source:
         divergence_bound=sc.divergence_bound, memory_limit=sc.memory_limit, sensors=sensors,
     )
     _check_run(scenario, grids, airframe, source, allow_unflyable=sc.allow_unflyable)
+    _check_realism(spec.montecarlo.realism, airframe, sensors, source)
     published: dict[str, float] = {}
     if spec.published is not None:
         for name, value in spec.published.rms_position_error.items():
@@ -216,6 +217,37 @@ def _check_run(scenario: Scenario, grids, airframe: Airframe, source: str, *, al
             hint = "" if allow_unflyable or "cannot be flown" not in str(exc) else (
                 "; smooth or slow the reference, or set scenario.allow_unflyable: true to run it anyway")
             raise ConfigError(f"{exc}{hint}", file=source, key="scenario.reference") from exc
+
+
+def _check_realism(realism, airframe: Airframe, sensors: SensorModel, source: str) -> None:
+    """``montecarlo.realism`` against the study's airframe and sensors: a relative sigma
+    needs a non-zero scenario sigma, a servo number a servo that has it."""
+    if realism is None:
+        return
+    key = "montecarlo.realism"
+    if realism.sensors is not None:
+        for group in GROUPS:
+            r = getattr(realism.sensors, group)
+            if r is not None and isinstance(r.sigma, float) and r.sigma > 0 and not any(getattr(sensors, group).sigma):
+                raise ConfigError(
+                    f"a relative half-width {r.sigma:g} of the scenario's sigma, which is 0 for {group}; expected an "
+                    "absolute range [lo, hi] (or a non-zero scenario.sensors sigma)",
+                    file=source, key=f"{key}.sensors.{group}.sigma")
+    if realism.actuators is not None:
+        model = airframe.actuator_model()
+        for channel in model.channels:
+            r = getattr(realism.actuators, channel.name)
+            if r is None:
+                continue
+            for name in ("time_constant", "natural_frequency", "damping", "rate_limit"):
+                if getattr(r, name) > 0 and getattr(channel, name) is None:
+                    kind = {0: "has no dynamics", 1: "is first order (time_constant)",
+                            2: "is second order (natural_frequency, damping)"}[channel.order]
+                    what = "" if name != "rate_limit" or not channel.order else " and no rate_limit"
+                    raise ConfigError(
+                        f"the airframe's {channel.name} servo {kind}{what}; expected a half-width only for a number "
+                        f"its servo has (airframe actuators.{channel.name})",
+                        file=source, key=f"{key}.actuators.{channel.name}.{name}")
 
 
 def load_study(path: str | PathLike[str]) -> Study:

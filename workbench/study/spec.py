@@ -58,6 +58,7 @@ __all__ = [
     "NonNegativeInt",
     "NonNegativeReal",
     "PerturbationSpec",
+    "RealismSpec",
     "PositiveInt",
     "PublishedSpec",
     "ReferenceSpec",
@@ -246,16 +247,122 @@ class PerturbationSpec(Frozen):
     tau_f: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.0
 
 
+def _is_number(v: Any) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(float(v))
+
+
+def _pair(v: Any, *, nonnegative: bool) -> tuple[float, float] | None:
+    """``[lo, hi]`` of finite numbers with lo <= hi (and lo >= 0 if asked), else None."""
+    if not isinstance(v, (list, tuple)) or len(v) != 2 or not all(_is_number(x) for x in v):
+        return None
+    lo, hi = float(v[0]) + 0.0, float(v[1]) + 0.0
+    if lo > hi or (nonnegative and lo < 0):
+        return None
+    return lo, hi
+
+
+def _sigma_range(value: Any) -> float | tuple[float, float]:
+    """A relative half-width f (0 <= f < 1) or an absolute range [lo, hi] (0 <= lo <= hi)."""
+    if _is_number(value) and 0 <= float(value) < 1:
+        return float(value) + 0.0
+    pair = _pair(value, nonnegative=True)
+    if pair is None:
+        raise PydanticCustomError(
+            "not_sigma_range", "expected a relative half-width 0 <= f < 1 or an absolute range [lo, hi] "
+            "with 0 <= lo <= hi, found {found}", {"found": found(value)})
+    return pair
+
+
+def _bias_range(value: Any) -> tuple[tuple[float, float], ...]:
+    """[lo, hi] (every axis) or 3 such ranges (per axis), lo <= hi -> 3 pairs."""
+    pair = _pair(value, nonnegative=False)
+    if pair is not None:
+        return (pair,) * 3
+    if isinstance(value, (list, tuple)) and len(value) == 3:
+        pairs = [_pair(v, nonnegative=False) for v in value]
+        if all(p is not None for p in pairs):
+            return tuple(pairs)
+    raise PydanticCustomError(
+        "not_bias_range", "expected an absolute range [lo, hi] with lo <= hi (every axis) or a list of 3 "
+        "such ranges (per axis), found {found}", {"found": found(value)})
+
+
+def _latency_range(value: Any) -> tuple[int, int]:
+    ok = (isinstance(value, (list, tuple)) and len(value) == 2
+          and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+          and 0 <= value[0] <= value[1] <= MAX_LATENCY)
+    if not ok:
+        raise PydanticCustomError(
+            "not_latency_range", f"expected an integer range [lo, hi] of samples with 0 <= lo <= hi <= {MAX_LATENCY}, "
+            "found {found}", {"found": found(value)})
+    return int(value[0]), int(value[1])
+
+
+HalfWidth = Annotated[float, Field(ge=0.0, lt=1.0)]
+
+
+class SensorRealismSpec(Frozen):
+    """The draws of one measured group per campaign sample (each key optional: the scenario's value)."""
+
+    sigma: Annotated[Any, BeforeValidator(_sigma_range)] = Field(
+        default=None, description="a number f: the scenario's sigma times a factor uniform on (1 - f, 1 + f) per "
+        "axis; [lo, hi]: sigma uniform on [lo, hi] per axis")
+    bias: Annotated[Any, BeforeValidator(_bias_range)] = Field(
+        default=None, description="[lo, hi] or 3 of them: the bias uniform on the range, per axis (replaces the scenario's)")
+    latency: Annotated[Any, BeforeValidator(_latency_range)] = Field(
+        default=None, description="[lo, hi]: the latency a uniform integer lo..hi samples (replaces the scenario's)")
+
+
+class SensorsRealismSpec(Frozen):
+    """Sensor draws of a campaign: per group of :data:`workbench.simulation.sensors.GROUPS`."""
+
+    position: SensorRealismSpec | None = None
+    velocity: SensorRealismSpec | None = None
+    attitude: SensorRealismSpec | None = None
+    body_rates: SensorRealismSpec | None = None
+    noise_seed: Literal["per_sample", "study"] = Field(
+        default="per_sample", description="per_sample: each sample's noise from its own drawn seed; study: the "
+        "scenario's sensors.seed for every sample")
+
+
+class ServoRealismSpec(Frozen):
+    """Relative half-widths f of one command's servo numbers: factor uniform on (1 - f, 1 + f) per sample."""
+
+    time_constant: HalfWidth = 0.0
+    natural_frequency: HalfWidth = 0.0
+    damping: HalfWidth = 0.0
+    rate_limit: HalfWidth = 0.0
+
+
+class ActuatorsRealismSpec(Frozen):
+    """Servo draws of a campaign, per command (``col``, ``lon``, ``lat``, ``ped``)."""
+
+    col: ServoRealismSpec | None = None
+    lon: ServoRealismSpec | None = None
+    lat: ServoRealismSpec | None = None
+    ped: ServoRealismSpec | None = None
+
+
+class RealismSpec(Frozen):
+    """Sensor and servo perturbations of a campaign (docs/files.md#monte-carlo)."""
+
+    sensors: SensorsRealismSpec | None = None
+    actuators: ActuatorsRealismSpec | None = None
+
+
 class MonteCarloSpec(Frozen):
     """A robustness campaign over the study (``workbench montecarlo``).
 
     Per sample: Delta of Eq. (37) (``uncertainty``: ``random`` draws it uniform on
     (-0.5, 0.5) as the paper describes), a wind realisation (its own seed), and the airframe
-    perturbations of the plant. The controllers stay as designed for the study's airframe.
+    perturbations of the plant; with ``realism``, the sensors (sigma, bias, latency, the
+    noise seed) and the servos (time constant or natural frequency, damping, rate limit).
+    The controllers stay as designed for the study's airframe.
     """
 
     uncertainty: Literal[UNCERTAINTIES] = "random"
     perturbations: PerturbationSpec = Field(default_factory=PerturbationSpec)
+    realism: RealismSpec | None = None
 
 
 class StudySpec(Frozen):
