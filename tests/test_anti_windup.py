@@ -76,8 +76,8 @@ def test_without_the_scheme_sigma_winds_up_and_with_it_stays_bounded(runs, tight
     saturated sample (0.14, the integral of the 14 samples before the limit is reached),
     and |sigma| <= 1.43 over the whole run (asserted < 2).
 
-    Planted: ``anti_windup`` ignored (``if self.anti_windup:`` -> ``if False:`` in
-    workbench/design/controller.py): the with-scheme run winds up to 58, fails.
+    Planted (copy of the package): ``if self.anti_windup:`` -> ``if False:`` in
+    workbench/design/controller.py (the scheme never applied): fails (sigma not held).
     """
     _, design = tight
     aw, no = runs[True], runs[False]
@@ -108,7 +108,7 @@ def test_after_the_limit_the_scheme_recovers_with_less_overshoot(runs):
     (the wound-up integral drives the collective to its limit again long after the target);
     the scheme's run is within 1 cm of the target from t = 15 s, the other is not.
 
-    Planted: as the first test (scheme off): overshoot 13.4 m, fails.
+    Planted (copy): as the first test (scheme never applied): overshoot 13.4 m, fails.
     """
     aw, no = runs[True], runs[False]
     over_aw = -10.0 - aw.x[:, 2].min()
@@ -130,8 +130,8 @@ def test_one_step_holds_sigma_when_limited_and_integrates_when_not(tight):
     exactly); with T_m = m g and ref at z = -1 mm nothing is (|u| inside the limits).
     The same saturating step without the scheme integrates (sigma changes).
 
-    Planted: the held state taken as ``sP_next`` (no hold): sigma moves by Ts C e = 0.01,
-    fails.
+    Planted (copy): the ``sP_next = ca.if_else(hold_P, ...)`` line of controller.py removed
+    (position law never held): the limited step's sigma moves, fails.
     """
     _, design = tight
     c = design.controller

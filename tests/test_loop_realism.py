@@ -71,8 +71,8 @@ def test_collective_servo_step_is_the_analytic_ramp_then_exponential(servo_desig
     1.4e-15; the largest error, 1.7e-8, is at the kink t1 (RK4 across the clip); 4.8e-7 with
     1 substep. Tolerance 5e-8.
 
-    Planted: the col rate limit ignored (``ServoChannel._clip`` returning the rate unclipped):
-    error 0.13 rad, fails; tau read as 1.1 tau: error 2.3e-3, fails.
+    Planted (copy of the package): the rate limit ignored (``ServoChannel._clip`` returning
+    the rate unclipped): ramp error 0.058 rad, fails.
     """
     sc = Scenario(duration=1.0, reference=hover(), wind=NO_WIND, uncertainty="none", flapping=False, substeps=10)
     loop = ClosedLoop.for_scenario(servo_design, sc)
@@ -99,11 +99,11 @@ def test_second_order_lon_servo_without_rate_limit_is_the_underdamped_step(servo
     In the loop: a copy of models/jiang2019_servos.yaml without lon's rate_limit (wn 40,
     zeta 0.7), ``analysis_step`` with 10 substeps, applied lon step A = 0.2 rad (its asked
     rate wn/(2 zeta) A = 5.7 rad/s is above the removed 3 rad/s: the file's servo would not
-    follow this curve). Measured max error 6e-12 rad (position) over 200 ms; tolerance 1e-9.
-    The rate state against the analytic derivative likewise (tolerance 1e-7 rad/s).
+    follow this curve; measured: the file's servo is 0.046 rad off). Measured max error
+    2.9e-13 rad (position), 8.7e-12 rad/s (rate) over 200 ms; tolerances 1e-9, 1e-7.
 
-    Planted: the rate limit kept (the file itself): error 1.5e-2, fails; the damping term
-    without its factor 2: error 2e-2, fails.
+    Planted (copy): ``2.0 * zeta * wn`` -> ``zeta * wn`` in ``ServoChannel.derivative``:
+    error 0.033 rad, fails.
     """
     data = yaml.safe_load(SERVOS.read_text())
     del data["actuators"]["lon"]["rate_limit"]
@@ -140,10 +140,11 @@ def test_position_noise_in_the_loop_has_the_stated_sigma(paper_design):
     with a moving reference and the paper's wind. measurement - x[:-1, :12] on x, y, z must have
     std within 4 standard errors (2.8 % of sigma) of sigma and mean within 4 standard errors of 0;
     the lag-1 correlation within 4 / sqrt(N) of 0 (white); the other entries are exact (== 0).
-    Measured: std / sigma - 1 = (see assertion message; within 1.5 SE at seed 11).
+    Measured (seeds 11 / 5): std off by -1.27, 0.22, 0.07 standard errors, mean by -0.01, 2.17,
+    -0.61, lag-1 correlation 0.66, 1.39, 0.04 times 1 / sqrt(N).
 
-    Planted: the noise scaled by 1.05 inside the loop (``realism.sense`` fed 1.05 noise):
-    7 standard errors off, fails; noise on x and z swapped: z std 0.02 vs 0.05, fails.
+    Planted (copy): ``fresh = x + 1.05 * noise`` in ``realism.sense``: x std 8.7 standard
+    errors off, fails.
     """
     sigma = (0.02, 0.02, 0.05)
     sens = SensorModel(position=SensorChannel(sigma=sigma), seed=11)
@@ -177,9 +178,9 @@ def test_latency_hold_and_bias_are_exact_in_the_loop(paper_design, k):
     measurement[k:, P] == x[:N - k, P]; measurement[:k, P] == x[0, P]; the attitude is
     x[4 floor(j / 4)]; the velocity is x + bias as numpy adds it; the rates are x.
 
-    Planted: the history read one slot off (``hist[int(lat[i]) * N_MEAS + i]`` for
-    latency < L): k = 1 fails (latency 2 seen); the hold flag ignored (reading = fresh): the
-    attitude check fails.
+    Planted (copy, one at a time): latency 1 read as 0 (``reading[i] if lat[i] <= 1`` in
+    ``realism.sense``): k = 1 fails on the position shift; the hold ignored (``reading =
+    fresh``): the attitude check fails.
     """
     bias = (0.1, -0.2, 0.3)
     sens = SensorModel(position=SensorChannel(latency=k), attitude=SensorChannel(every=4),
@@ -222,11 +223,11 @@ def test_computation_delay_applies_the_command_of_the_sample_before(paper_design
     x[k + 1] = RK4(x[k], u[k - 1]); for the ideal loop (delay 0) x[k + 1] = RK4(x[k], u[k]).
 
     Ideal-actuator airframe (Table 1), paper Delta and wind, a moving reference; samples 0-20
-    and 300-320. Measured: 1.1e-15 relative (delayed) and 1.1e-15 (ideal); tolerance 1e-12.
-    The delayed run against its own commands u[k] (the wrong hypothesis) is off by > 1e-9.
+    and 300-320. Measured: 1.3e-17 relative (delayed) and 4.0e-17 (ideal); tolerance 1e-12.
+    The delayed run against its own commands u[k] (the wrong hypothesis) is off by 1.1e-3.
 
-    Planted: the delayed loop applying the fresh command (``command = u`` in
-    ``ClosedLoop._build_step``): 2e-6 relative, fails.
+    Planted (copy): the delayed loop applying the fresh command (``command = u`` in
+    ``ClosedLoop._build_step``): 1.1e-3 relative, fails.
     """
     trim = np.asarray(FeedbackLinearization(HeliModel(paper_design.airframe, flapping=True)).hover_trim().commands,
                       dtype=float)
@@ -257,11 +258,6 @@ REALISTIC = dict(
 )
 
 
-def _metrics_row(r) -> dict:
-    m = compute_metrics(r)
-    return {k: v for k, v in vars(m).items()} if hasattr(m, "__dict__") else dict(m)
-
-
 def test_realistic_loop_is_reproducible_across_runs_and_backends(servo_design, tmp_path):
     """Source: the issue's requirement (same seeds, same result; bit-identical).
 
@@ -271,8 +267,8 @@ def test_realistic_loop_is_reproducible_across_runs_and_backends(servo_design, t
     measured bit-identical (max |difference| 0.0), asserted so. Another sensors seed moves
     the measurement and the trajectory.
 
-    Planted: the noise drawn from an unseeded generator (``default_rng()`` in
-    ``SensorModel.noise``): the two runs differ, fails.
+    Planted (copy): the noise drawn from an unseeded generator (``default_rng()`` in
+    ``SensorModel.noise``): the two compiled runs' x differ, fails.
     """
     sc = Scenario(duration=1.0, seed=2, sensors=SensorModel(**REALISTIC, seed=3))
     loop = ClosedLoop.for_scenario(servo_design, sc)
@@ -300,11 +296,11 @@ def test_ideal_loop_is_the_paper_loop(paper_design):
     plant: with SensorModel() and an airframe without actuators the step Function is the
     six-output one ``(x[14], ctrl_state, ref[18], wind[2]) -> (x_next, ctrl_state_next, u_c,
     aux, status, health)`` (no ``meas`` output, no servo or memory states), the result has no
-    measurement, and x[k + 1] = RK4(x[k], u[k]) of the numpy plant to 1e-12 (measured 1.1e-15)
+    measurement, and x[k + 1] = RK4(x[k], u[k]) of the numpy plant to 1e-12 (measured 7.3e-17)
     over 1 s of the paper's scenario.
 
-    Planted: an ideal-sensor loop given the 26-entry exo input (``n_exo`` without the
-    ``is_ideal`` test): the signature check fails.
+    Planted (copy): an ideal-sensor loop given the 26-entry exo input (``n_exo`` without the
+    ``is_ideal`` test): the loop no longer builds (RuntimeError in lumped_disturbance), fails.
     """
     sc = Scenario(duration=1.0, seed=7)
     loop = ClosedLoop.for_scenario(paper_design, sc)
