@@ -6,14 +6,11 @@ the plant input, thresholds from MarginThresholds < design file ``verification:`
 argument, strict JSON); the oracle of the Jacobian is a central finite difference of the
 simulated step itself (``loop.step_function(True)``), independent of CasADi's AD.
 
-Bugs planted once each, watched to fail, then restored:
-* checks.py: sampled_stability from ``lin.A`` (the broken loop) instead of ``lin.jacobian``
-  -> test_sampled_stability_is_the_finite_difference_radius fails (0.9999.. vs 0.9991);
-* checks.py: pass criterion ``rho <= 1`` -> test_pp_at_40ms_... fails (rho 1 + 9e-16 passes
-  only by rounding; with ``<= 1 + 1e-12`` it passes);
-* checks.py: ``_thresholds`` ignoring ``design.margin_thresholds`` -> the overrides test fails;
-* spec.py: ``verification`` typed ``dict`` -> the bad key is no ConfigError at load;
-* checks.py: to_json with allow_nan=True and no null -> the strict-JSON test fails (Infinity).
+Bugs planted once each, watched to fail, then restored (checks.py):
+* pass criterion ``rho <= 1 + 1e-12`` instead of ``rho < 1 - UNIT_CIRCLE_TOL`` ->
+  test_pp_at_40ms_... fails (rho = 1 + 9e-16 passes);
+* to_json with ``allow_nan=True`` and no null -> the strict-JSON test fails (Infinity);
+* ``_thresholds`` ignoring ``design.margin_thresholds`` -> the overrides test fails.
 """
 
 from __future__ import annotations
