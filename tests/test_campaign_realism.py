@@ -23,8 +23,9 @@ the ideal paper loop, before this change too), hence ``rel=1e-9``, far below the
 the perturbation (checked in the same test).
 
 Planted bugs (each made once, the named test failed, then reverted):
-* every realism stream keyed alike (``REALISM_KEYS[key]`` -> 0): test_draws_replay_the_documented_streams,
-  test_a_changed_range_changes_that_quantity_only;
+* every realism stream keyed alike (``REALISM_KEYS[key]`` -> 0): test_draws_replay_the_documented_streams
+  (test_a_changed_range_changes_that_quantity_only still passes: each quantity draws from a
+  fresh generator, so equal keys leave the other quantities unchanged);
 * realism drawn from the sample's main stream ``rng`` (before the airframe factors):
   test_existing_draws_are_unchanged;
 * ``ActuatorModel.derivative_parametric`` using the model's own numbers (servos not data):
