@@ -260,7 +260,6 @@ def test_a_campaign_drawing_nothing_is_the_campaign_without_realism(cache, tmp_p
     assert all(r["realism"] is None for r in read_rows(tmp_path / "a" / "mc" / "samples.csv"))
 
 
-@pytest.mark.slow
 def test_interrupted_campaign_resumes_to_the_same_table(realism_study, campaign, cache, tmp_path):
     """Stopped (KeyboardInterrupt from the progress callback, as Ctrl-C) after 2 of 4 samples,
     with a row cut in the middle of writing, then resumed: the uninterrupted samples.csv;
