@@ -17,8 +17,11 @@ $(STAMP): $(BIN)/python pyproject.toml
 
 install: $(STAMP)
 
+# The paper's study in its ideal world and in a realistic one (servos, sensors, delay:
+# docs/realistic.md), one report each, and reports/side_by_side.html with both, design by design.
 demo: $(STAMP)
-	$(BIN)/workbench compare designs/jiang2019/study.yaml -o reports/jiang2019
+	$(BIN)/workbench compare designs/jiang2019/study.yaml designs/jiang2019/study_realistic.yaml \
+		-o reports/jiang2019 -o reports/jiang2019_realistic --side-by-side reports
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -n 2 -q

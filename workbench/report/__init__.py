@@ -11,8 +11,13 @@ from ..lazy import lazy_exports
 _EXPORTS = {
     "Comparison": "comparison",
     "Report": "html",
+    "SideBySide": "comparison",
+    "WorldCell": "comparison",
     "compare": "comparison",
+    "compare_side_by_side": "comparison",
+    "side_by_side": "comparison",
     "write_robustness_report": "robustness",
+    "write_side_by_side": "html",
     "write_study_report": "html",
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

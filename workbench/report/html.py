@@ -6,6 +6,7 @@ import base64
 import csv
 import datetime as _dt
 import math
+import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,7 +22,7 @@ from .figures import FIGURES, figure_png
 from .paths import shown_path
 from .robustness import robustness_context
 
-__all__ = ["ACTUATION_COLUMNS", "Report", "rank_designs", "write_study_report"]
+__all__ = ["ACTUATION_COLUMNS", "Report", "rank_designs", "write_side_by_side", "write_study_report"]
 
 #: The actuation columns of metrics.csv (after ``table2_rms``: the columns before them are
 #: those of the files written before them) and of the metrics table: per command every
@@ -218,3 +219,82 @@ def write_study_report(study_result: StudyResult, out_dir: str | Path, *, series
     index = out / "index.html"
     index.write_text(html, encoding="utf-8")
     return Report(directory=out, index=index, metrics_csv=metrics_csv, series=tuple(series), figures=tuple(f["key"] for f in figures))
+
+
+def _write_replacing(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename: a reader (or an
+    interrupted run) sees the old file or the new one, never half of one."""
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        with tmp.open("w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def write_side_by_side(side, out_dir: str | Path) -> tuple[Path, Path]:
+    """Write ``side_by_side.html`` and ``side_by_side.csv`` of a
+    :class:`~workbench.report.comparison.SideBySide` into ``out_dir`` (created if needed).
+
+    The page has one row per design and, per world (study), the RMS after the transient,
+    the whole-run RMS, the rank, the actuation verdict (a non-ok one flagged with its
+    detail) and the status (the divergence time and reason); it links each world's report.
+    The CSV holds the same columns in full precision (:meth:`SideBySide.table`).
+
+    Returns
+    -------
+    (Path, Path)
+        The page and the CSV.
+    """
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create the side-by-side directory: {exc.strerror}", file=str(out)) from exc
+    worlds = []
+    for label, c in zip(side.labels, side.comparisons):
+        study = c.result.study
+        link = None
+        if c.report is not None:
+            link = Path(os.path.relpath(c.report.index.resolve(), out.resolve())).as_posix()
+        worlds.append(dict(label=label, study=shown_path(study.source),
+                           airframe=f"{study.airframe.name} ({shown_path(study.airframe.source)})",
+                           sensors="ideal" if study.scenario.sensors.is_ideal else str(study.scenario.sensors.settings()),
+                           link=link))
+    rows = []
+    for d in side.designs:
+        cells = []
+        for label in side.labels:
+            c = side.cell(d, label)
+            if c is None:
+                cells.append(None)
+                continue
+            status = ("failed: " + c.error) if c.error else (
+                f"diverged at t = {c.divergence_time:.3f} s ({c.divergence_reason})" if c.diverged else "ok")
+            cells.append(dict(rms_window=_fmt(c.rms_window), rms=_fmt(c.rms), rank=c.rank,
+                              actuation=c.actuation, actuation_detail=c.actuation_detail,
+                              flagged=c.actuation not in ("ok", "-"), status=status,
+                              bad=bool(c.diverged or c.error)))
+        rows.append(dict(name=d, cells=cells))
+    html = ENVIRONMENT.get_template("side_by_side.html.j2").render(
+        title=f"Side by side: {', '.join(side.labels)}",
+        version=package_version(),
+        generated=_dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        worlds=worlds,
+        rows=rows,
+    )
+    table = side.table()
+    lines = []
+    if table:
+        import io
+
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, fieldnames=list(table[0]))
+        w.writeheader()
+        w.writerows(table)
+        lines = buf.getvalue()
+    page, csv_path = out / "side_by_side.html", out / "side_by_side.csv"
+    _write_replacing(csv_path, lines or "")
+    _write_replacing(page, html)
+    return page, csv_path
