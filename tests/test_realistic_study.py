@@ -197,7 +197,8 @@ def test_side_by_side_has_both_worlds_and_flags_actuation(short_worlds):
                                                                            nan_ok=True)
             assert float(table[name][f"{label}.rms"]) == pytest.approx(m.rms_position_error, rel=1e-12)
             assert table[name][f"{label}.actuation"] == m.actuation
-            assert actuation[1].startswith(m.actuation)
+            measured = not m.actuation_detail.startswith("not measured")  # diverged before the window
+            assert actuation[1].startswith(m.actuation if measured else "not measured")
             if m.actuation != "ok":
                 flagged += 1
                 assert actuation[0] == "flag" and m.actuation_detail in actuation[1]

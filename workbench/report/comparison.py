@@ -140,6 +140,12 @@ class WorldCell:
     """Why the design has no result (failed to synthesise or simulate); None otherwise."""
 
     @property
+    def measured(self) -> bool:
+        """Whether the actuation was measured (a run that diverged before the window was not:
+        its verdict is ``ok`` with the detail "not measured", docs/actuation.md)."""
+        return self.error is None and not self.actuation_detail.startswith("not measured")
+
+    @property
     def status(self) -> str:
         """``ok``, ``diverged at t = ... s`` or ``failed``."""
         if self.error is not None:
@@ -223,7 +229,8 @@ class SideBySide:
                     line += f" | {'(not in this study)':48s}"
                     continue
                 rank = "-" if c.rank is None else str(c.rank)
-                line += f" | {num(c.rms_window):>8s} {rank:>4s} {c.actuation:10s} {c.status:23s}"
+                actuation = c.actuation if c.measured else "-"
+                line += f" | {num(c.rms_window):>8s} {rank:>4s} {actuation:10s} {c.status:23s}"
             lines.append(line)
         text = "\n".join(lines)
         return text if self.page is None else f"{text}\n\nside by side: {self.page}"

@@ -273,7 +273,8 @@ def write_side_by_side(side, out_dir: str | Path) -> tuple[Path, Path]:
             status = ("failed: " + c.error) if c.error else (
                 f"diverged at t = {c.divergence_time:.3f} s ({c.divergence_reason})" if c.diverged else "ok")
             cells.append(dict(rms_window=_fmt(c.rms_window), rms=_fmt(c.rms), rank=c.rank,
-                              actuation=c.actuation, actuation_detail=c.actuation_detail,
+                              actuation=c.actuation if c.measured else "not measured",
+                              actuation_detail=c.actuation_detail,
                               flagged=c.actuation not in ("ok", "-"), status=status,
                               bad=bool(c.diverged or c.error)))
         rows.append(dict(name=d, cells=cells))
