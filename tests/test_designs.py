@@ -25,7 +25,7 @@ PAPER_DESIGNS = ["pp", "pp_ism", "pp_output_ism", "hinf_ism", "first_order_outpu
 
 @pytest.fixture(scope="module")
 def designs():
-    return {p.stem: load_design(p) for p in sorted(DESIGNS.glob("*.yaml")) if p.stem != "study"}
+    return {p.stem: load_design(p) for p in sorted(DESIGNS.glob("*.yaml")) if not p.stem.startswith("study")}
 
 
 def _write(tmp_path: Path, body: str, name: str = "d.yaml") -> Path:
@@ -209,14 +209,22 @@ def test_verify_unstable_poles_fail_with_eigenvalues(tmp_path):
     assert hur.passed is False and hur.value == pytest.approx(2.0) and "2" in hur.detail
 
 
-def test_verify_pp_passes_and_sampled_loop_matches_zoh(designs):
-    """PP: Hurwitz (largest pole -1) and the sampled loop at Ts = 1 ms has spectral radius
-    exp(-1 * 1e-3) to first order (analytic: slowest pole, ZOH)."""
-    v = verify(designs["pp"])
-    assert v.passed
-    sampled = [c for c in v.checks if c.name == "sampled_stability" and c.channel == "position"][0]
-    # second-order term of the sampled loop: measured 4.1e-10; forward Euler would be 5e-7 off
-    assert sampled.value == pytest.approx(np.exp(-1e-3), abs=1e-8)
+def test_verify_pp_on_the_nominal_plant_passes_and_its_loop_matches_zoh(designs):
+    """PP on the plant it was designed for (no model error Delta, no flapping): every check
+    passes, and the loop that runs (simulated step, linearised) has spectral radius
+    exp(-1 * 1e-3) of its slowest pole -1 (analytic, ZOH) to 1e-7 (measured 6.2e-8: the
+    controller's second-order update of the dynamic extension against the ZOH model). On
+    the paper's plant (Delta of Eq. 37, flapping of Eq. 38) the same gains leave the lateral
+    loop with a 36 deg phase margin (< 45, MIL-F-9490D) and a 0.57 disk margin: verify fails."""
+    from workbench.simulation import Scenario
+
+    nominal = verify(designs["pp"], Scenario(duration=1e-3, uncertainty="none", flapping=False))
+    assert nominal.passed
+    loop = nominal.check("loop", "sampled_stability")
+    assert loop.value == pytest.approx(np.exp(-1e-3), abs=1e-7)
+    paper = verify(designs["pp"])
+    assert {(c.name) for c in paper.failures()} == {"disk_margin[lat]", "disk_margin[all]", "phase_margin[lat]"}
+    assert 30 < paper.check("loop", "phase_margin[lat]").value < 40
 
 
 def test_verify_bsdo_closed_loop_poles(designs):
@@ -237,17 +245,31 @@ def test_verify_bsdo_closed_loop_poles(designs):
 
 
 def test_cli_verify_exit_codes(capsys, tmp_path):
-    """`workbench verify`: 0 when all pass, 1 when any fails, 2 on bad input; --json."""
-    assert main(["verify", str(DESIGNS / "pp.yaml")]) == 0
-    assert main(["verify", str(DESIGNS / "pp_output_ism.yaml")]) == 1
+    """`workbench verify`: 0 when all pass, 1 when any fails, 2 on bad input; --json. PP
+    fails on the paper's plant (lateral phase margin 36 deg < 45); with the design file's
+    `verification:` thresholds relaxed to 30 deg and a 0.5 disk margin it passes."""
+    assert main(["verify", str(DESIGNS / "pp.yaml")]) == 1
+    relaxed = tmp_path / "pp_relaxed.yaml"
+    relaxed.write_text(_relaxed_pp())
+    assert main(["verify", str(relaxed)]) == 0
     capsys.readouterr()
-    assert main(["verify", str(DESIGNS / "pp.yaml"), "--json"]) == 0
+    assert main(["verify", str(relaxed), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["passed"] is True and {c["name"] for c in data["checks"]} >= {"hurwitz", "sampled_stability"}
     bad = _write(tmp_path, BASE.format(position="  nominal: {method: magic}", yaw=PP_YAW))
     assert main(["verify", str(bad)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def _relaxed_pp() -> str:
+    """designs/jiang2019/pp.yaml with its airframe path made absolute and relaxed margins."""
+    import yaml
+
+    spec = yaml.safe_load((DESIGNS / "pp.yaml").read_text())
+    spec["airframe"] = str((DESIGNS / spec["airframe"]).resolve())
+    spec["verification"] = {"phase_margin_deg": 30.0, "disk_margin_loop": 0.5, "disk_margin_all": 0.5}
+    return yaml.safe_dump(spec)
 
 
 # ------------------------------------------------------------------------- the controller

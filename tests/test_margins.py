@@ -272,11 +272,14 @@ def test_margins_against_stability_margins_and_the_closed_loop_edge():
     b = loop_margins(loop)[0]
     gms = np.atleast_1d(control.stability_margins(reference_L(Ap, Bp, Cp, Ts, static([[-2.0]])), returnall=True)[0])
     assert 0 < b.gain_lower < 1 < b.gain_upper
-    assert b.gain_lower == pytest.approx(max(g for g in gms if g < 1), rel=1e-9)
+    # python-control's value is off by 1.3e-7 relative here (its closed loop at that gain
+    # has spectral radius 1 - 5e-10); ours, refined on the frequency response, puts it at
+    # 1 to 1e-12 (checked just below)
+    assert b.gain_lower == pytest.approx(max(g for g in gms if g < 1), rel=1e-6)
     assert b.gain_margin_db == pytest.approx(min(-b.gain_lower_db, b.gain_upper_db))
     for g in (b.gain_lower, b.gain_upper):
         rho = np.max(np.abs(np.linalg.eigvals(loop.A + g * loop.B @ loop.C)))
-        assert rho == pytest.approx(1.0, abs=1e-7)
+        assert rho == pytest.approx(1.0, abs=1e-12)
 
 
 # --------------------------------------------------------------------------- delay margin
@@ -366,3 +369,35 @@ def test_threshold_overrides_and_their_errors():
         assert e.value.key == key and str(e.value).startswith(f"design.yaml: margins: {key}: ")
     with pytest.raises(ConfigError):
         thresholds_from_mapping([("gain_margin_db", 6)], "x")
+
+
+def test_pedal_break_of_the_paper_pp_loop_against_a_direct_frequency_response():
+    """Source: the SISO loop of one break written out here with numpy (the other three
+    loops closed in state space, L = -C_i (zI - A - B_o C_o)^-1 B_i on z = e^{jwTs}): PP's
+    pedal break on the paper loop crosses |L| = 1 near 45 rad/s with about 76 deg of phase
+    margin, and a common delay of 29 samples destabilises it. (python-control 0.10.2's
+    polynomial-based stability_margins reported a crossover at 550 rad/s, where |L| = 0.08,
+    and 40 deg: a 30-state loop is beyond its polynomial roots. Planted: that old
+    implementation back -> fails.)"""
+    import workbench as wb
+    from tests.conftest import ROOT
+    from workbench.simulation import ClosedLoop, Scenario
+    from workbench.simulation.linear import linearize_loop
+
+    d = wb.load_design(ROOT / "designs" / "jiang2019" / "pp.yaml")
+    lin = linearize_loop(ClosedLoop(controller=d.controller, airframe=d.airframe, disturbance=Scenario().lumped(d.airframe)))
+    loop = BrokenLoop(lin.A, lin.B, lin.C, lin.D, d.sample_time)
+    ped = loop_margins(loop)[3]
+    A, B, C = lin.A, lin.B, lin.C
+    Acl = A + B[:, :3] @ C[:3]
+
+    def L(w):
+        z = np.exp(1j * w * d.sample_time)
+        return -(C[3] @ np.linalg.solve(z * np.eye(A.shape[0]) - Acl, B[:, 3]))
+
+    assert abs(abs(L(ped.crossover)) - 1.0) < 1e-9
+    assert ped.phase_margin_deg == pytest.approx(180.0 + np.degrees(np.angle(L(ped.crossover))), abs=1e-6)
+    w = np.logspace(-3, np.log10(np.pi / d.sample_time), 4000)
+    mag = np.array([abs(L(x)) for x in w])
+    assert np.sum(np.diff(np.sign(mag - 1.0)) != 0) == 1  # one gain crossover
+    assert 40 < ped.crossover < 50 and 70 < ped.phase_margin_deg < 80

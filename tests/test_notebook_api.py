@@ -93,9 +93,9 @@ def test_short_reprs_of_verification_result_and_metrics(designs, result):
     """Verification: the verdict and counts (pp passes its 4 checks; pp_output_ism with
     alpha = beta = 2 is on the edge of Theorem 1, so its 2 reachability checks fail);
     SimResult: design, N, Ts, divergence; Metrics: the main numbers."""
-    assert repr(wb.verify(designs["pp"])) == "Verification('pp', Ts=0.001, passed: 4 checks, 4 pass)"
+    assert repr(wb.verify(designs["pp"])) == "Verification('pp', Ts=0.001, FAILED: 17 checks, 14 pass, 3 FAIL)"
     assert repr(wb.verify(designs["pp_output_ism"])) == (
-        "Verification('pp_output_ism', Ts=0.001, FAILED: 10 checks, 8 pass, 2 FAIL)")
+        "Verification('pp_output_ism', Ts=0.001, FAILED: 23 checks, 18 pass, 5 FAIL)")
     assert repr(result) == "SimResult('pp_output_ism', N=1000 samples, Ts=0.001, t=0..1 s, not diverged)"
     m = wb.compute_metrics(result)
     text = repr(m)

@@ -211,5 +211,12 @@ def test_verify_json_is_strict_and_carries_values_and_thresholds(pp_verification
     assert {"sampled_stability", "disk_margin[all]", "gain_margin[ped]", "phase_margin[ped]", "delay_margin[all]"} <= set(loop)
     for c in loop.values():
         assert c["threshold"] and (c["value"] is None or np.isfinite(c["value"]))
-    assert loop["phase_margin[col]"]["value"] is None and "value inf" in loop["phase_margin[col]"]["detail"]
-    assert loop["phase_margin[ped]"]["value"] == pytest.approx(40.16, abs=0.01)
+    # the lateral break of PP on the paper plant: 35.9 deg at 3.86 rad/s (the pedal's 40 deg
+    # at 550 rad/s of python-control's polynomial margins was wrong: tests/test_margins.py)
+    assert loop["phase_margin[lat]"]["value"] == pytest.approx(35.88, abs=0.01)
+    # an infinite value (no crossover) is null, and the detail says so
+    from workbench.verification.checks import Check, Verification
+
+    inf = Verification("x", 1e-3, (Check("loop", "phase_margin[col]", float("inf"), ">= 45 deg", True, "value inf; no crossover"),))
+    one = json.loads(inf.to_json(), parse_constant=refuse)["checks"][0]
+    assert one["value"] is None and "value inf" in one["detail"]

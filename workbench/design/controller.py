@@ -95,6 +95,11 @@ class Controller:
         return names
 
     @property
+    def discontinuous_state_names(self) -> tuple[str, ...]:
+        """The states of the laws that act through a discontinuity (``ErrorLaw.discontinuous``)."""
+        return tuple(n for law in (self.position_law, self.yaw_law) if law.discontinuous for n in law.state_names)
+
+    @property
     def n_state(self) -> int:
         return len(self.state_names)
 

@@ -148,6 +148,11 @@ class IsmLaw(ErrorLaw):
         return self.G.shape[0]
 
     @property
+    def discontinuous(self) -> bool:  # type: ignore[override]
+        """The second-order law (Eq. 23) acts through sign(); the boundary layer is continuous."""
+        return isinstance(self.law, SecondOrderLaw)
+
+    @property
     def state_names(self) -> tuple[str, ...]:  # type: ignore[override]
         m = self.n_sliding
         names = [f"{self.prefix}sigma[{i}]" for i in range(m)]
@@ -176,7 +181,10 @@ class IsmLaw(ErrorLaw):
             extra = [w_next, s]
         else:
             q = ca.DM(GB.T) @ s
-            u1 = -self.law.rho * q / ca.fmax(ca.norm_2(q), self.law.epsilon)
+            # max(||q||, eps) written so that its derivative is finite at q = 0 (the
+            # linearised loop, simulation/linear.py; norm_2's is not), same values
+            eps = self.law.epsilon
+            u1 = -self.law.rho * q / ca.fmax(ca.sqrt(ca.fmax(ca.sumsqr(q), eps**2)), eps)
             extra = []
         # forward Euler on purpose: in steady state it forces G (A + BK) e = 0, i.e. C e = 0
         # with G of Eq. (27) (Theorem 2). The ZOH-exact integral G (Phi + Gamma K - I) e

@@ -33,6 +33,9 @@ class ErrorLaw:
 
     state_names: tuple[str, ...] = ()
     n_sliding: int = 0
+    #: True when the law acts through a discontinuity at s = 0 (``sign``): its states then
+    #: neither move nor act in a linearisation at hover (simulation/linear.py).
+    discontinuous: bool = False
 
     def expressions(self, state, e, first, Ts):  # pragma: no cover - interface
         raise NotImplementedError

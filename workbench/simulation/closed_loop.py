@@ -36,11 +36,7 @@ from ..design.controller import Controller
 from ..errors import SimulationError
 from ..model.actuators import ActuatorModel
 from ..model.airframe import Airframe
-from ..model.helicopter import (
-    PARAMETER_NAMES,
-    HeliModel,
-    airframe_parameters,
-)
+from ..model.helicopter import PARAMETER_NAMES, HeliModel
 from ..model.linearization import REF_SIZE, FeedbackLinearization
 from .assembly import assemble_result, run_settings
 from .build_cache import CompiledFunction, compile_function
@@ -50,6 +46,7 @@ from .disturbances import (
     lumped_disturbance_parametric,
 )
 from .health import HEALTH_CONTROLLER, HEALTH_OK, HEALTH_THRUST, state_check_function
+from .plant_vector import N_PLANT_PARAMETERS, plant_parameters
 from .realism import N_MEAS, LoopLayout, exogenous_samples, initial_memory, sense
 from .result import SimResult
 from .rollout import BACKENDS, DEFAULT_CHUNK, _chunked, _python_loop, reference_samples
@@ -502,22 +499,6 @@ class ClosedLoop:
         )
         timing["assemble"] = time.perf_counter() - t_post
         return result
-
-#: Length of the ``plant`` input of a parametric :class:`ClosedLoop`: the airframe's
-#: numbers, Delta and B_wind, the servo numbers (:meth:`ActuatorModel.parameters`).
-N_PLANT_PARAMETERS = len(PARAMETER_NAMES) + N_DISTURBANCE_PARAMETERS + ActuatorModel.N_PARAMETERS
-
-
-def plant_parameters(airframe: Airframe, disturbance: LumpedDisturbance,
-                     actuators: ActuatorModel | None = None) -> np.ndarray:
-    """The ``plant`` input of a parametric :class:`ClosedLoop`: the airframe's numbers
-    (:func:`workbench.model.helicopter.airframe_parameters`), Delta and B_wind, then the
-    servo numbers of ``actuators`` (default the airframe's :meth:`Airframe.actuator_model`;
-    :meth:`ActuatorModel.parameters`). A loop uses the servo numbers of the channels its
-    own actuator model has (the structure is built in, the numbers are data)."""
-    act = airframe.actuator_model() if actuators is None else actuators
-    return np.concatenate([airframe_parameters(airframe), disturbance.parameters, act.parameters()])
-
 
 def _controller_and_airframe(design, airframe):
     if isinstance(design, Controller):

@@ -21,19 +21,43 @@ A quantiser has a zero derivative almost everywhere: the analyses see it as the 
 (its describing function for small steps). A rate limit or a saturation that is not
 active at hover is the identity too; one that is active at hover is a zero gain, and the
 analyses say so through ``J``.
+
+Two cases need more than one Jacobian:
+
+* **A discontinuous sliding law** (the second-order law of Eq. 23 acts through ``sign``,
+  whose derivative is 0): at hover its states (sigma, w, s_prev) neither move nor act in
+  the linearisation, i.e. eigenvalues 1 that say nothing about the loop.
+  :meth:`LoopLinearization.without` removes such states when (and only when) they are not
+  driven by any other state or input, or act on no other state and no output; the
+  transfer function of the broken loop is then unchanged. Their stability is Theorem 1's
+  (the reachability check of verify), not a linear one.
+* **A sensor read every n > 1 samples** makes the loop periodic (period P, the least
+  common multiple of the ``every`` of the groups): its stability is the spectral radius of
+  the monodromy matrix ``J_{P-1} ... J_0`` (one Jacobian per phase of the reads), reported
+  per sample as ``rho(Phi)^(1/P)`` (:func:`periodic_spectral_radius`). Margins of a
+  periodic loop are not those of an LTI loop and are not computed.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+from dataclasses import replace
+
 import casadi as ca
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from ..model.linearization import REF_SIZE
 from .references import hover
 
-__all__ = ["LoopLinearization", "hover_fixed_point", "linearize_loop"]
+__all__ = ["LoopLinearization", "hover_fixed_point", "linearize_loop", "periodic_spectral_radius", "read_period"]
+
+#: Above this many states the spectral radius is found by ARPACK (scipy.sparse.linalg.eigs)
+#: on the sparse Jacobian instead of a dense eigendecomposition.
+DENSE_LIMIT = 400
 
 
 @dataclass(frozen=True)
@@ -66,7 +90,34 @@ class LoopLinearization:
     @property
     def spectral_radius(self) -> float:
         """max |eig(J)|: below 1 when the sampled loop is asymptotically stable at hover."""
-        return float(np.max(np.abs(np.linalg.eigvals(self.jacobian))))
+        return spectral_radius(self.jacobian)
+
+    def without(self, candidates) -> tuple[LoopLinearization, tuple[str, ...]]:
+        """The linearisation without those of ``candidates`` (state names) that are not
+        driven (their rows of A and B are zero but for themselves) or act on nothing (their
+        columns of A and C are zero but for themselves), removed one after the other until
+        none is left; and the names removed. The broken loop's transfer function is
+        unchanged by such a removal (an unreachable or unobservable state)."""
+        keep = list(range(len(self.state_names)))
+        removed = []
+        todo = [self.state_names.index(n) for n in candidates if n in self.state_names]
+        changed = True
+        while changed:
+            changed = False
+            for j in list(todo):
+                others = [i for i in keep if i != j]
+                driven = np.any(self.A[j, others] != 0) or np.any(self.B[j] != 0)
+                acts = np.any(self.A[others, j] != 0) or np.any(self.C[:, j] != 0)
+                if not driven or not acts:
+                    keep.remove(j)
+                    todo.remove(j)
+                    removed.append(self.state_names[j])
+                    changed = True
+        k = np.array(keep, dtype=int)
+        return replace(
+            self, jacobian=self.jacobian[np.ix_(k, k)], A=self.A[np.ix_(k, k)], B=self.B[k], C=self.C[:, k],
+            state_names=tuple(self.state_names[i] for i in keep), point=self.point[k],
+        ), tuple(removed)
 
     def dominant_state(self) -> str:
         """The state the eigenvector of the largest eigenvalue of J weighs most."""
@@ -75,10 +126,69 @@ class LoopLinearization:
         return self.state_names[int(np.argmax(np.abs(v[:, k])))]
 
 
-def _hover_inputs(loop, psi: float = 0.0):
+def spectral_radius(J: np.ndarray) -> float:
+    """max |eig(J)|, dense up to :data:`DENSE_LIMIT` states, else by ARPACK on sparse J."""
+    if J.shape[0] <= DENSE_LIMIT:
+        return float(np.max(np.abs(np.linalg.eigvals(J))))
+    vals = spla.eigs(sp.csr_matrix(J), k=6, which="LM", return_eigenvectors=False, tol=1e-10)
+    return float(np.max(np.abs(vals)))
+
+
+def read_period(loop) -> int:
+    """P: the loop repeats every P samples (the least common multiple of the sensors' ``every``)."""
+    return int(math.lcm(*(int(e) for e in loop.sensors.every_vector())))
+
+
+def _hover_inputs(loop, psi: float = 0.0, phase: int = 0):
     ref = np.asarray(hover((0.0, 0.0, 0.0), psi).function()(0.0)).ravel()
     exo = np.zeros(loop.n_exo)
+    if not loop.sensors.is_ideal:  # the read flags of sample ``phase`` (sample 0 reads every group)
+        n = len(exo) - 12
+        exo[n:] = (phase % loop.sensors.every_vector() == 0).astype(float)
     return ref, exo
+
+
+def periodic_spectral_radius(loop, lin: LoopLinearization, psi: float = 0.0) -> float:
+    """rho(J_{P-1} ... J_0)^(1/P) of a loop whose sensors are read every n > 1 samples
+    (module docstring), on the states of ``lin`` (which may have had states removed by
+    :meth:`LoopLinearization.without`): the per-sample spectral radius of the periodic loop.
+    Equal to ``lin.spectral_radius`` when P = 1."""
+    P = read_period(loop)
+    if P == 1:
+        return lin.spectral_radius
+    full = linearize_loop(loop, psi)
+    keep = [full.state_names.index(n) for n in lin.state_names]
+    x_star, c_star = hover_fixed_point(loop, psi)
+    jac = _jacobian_function(loop)
+    extra_val = [loop.plant_parameters] if loop.parametric else []
+    mats = []
+    for k in range(P):
+        ref, exo = _hover_inputs(loop, psi, phase=k)
+        Jk = jac(x_star, c_star, ref, exo, *extra_val).sparse().tocsr()  # CasADi's sparse Jacobian
+        mats.append(Jk[keep][:, keep])
+    n = len(keep)
+
+    def monodromy(v):
+        for M in mats:
+            v = M @ v
+        return v
+
+    op = spla.LinearOperator((n, n), matvec=monodromy, dtype=float)
+    vals = spla.eigs(op, k=min(6, n - 2), which="LM", return_eigenvectors=False, tol=1e-10)
+    return float(np.max(np.abs(vals)) ** (1.0 / P))
+
+
+def _jacobian_function(loop) -> ca.Function:
+    step = loop.step_expanded
+    nz = loop.layout.n_total
+    x = ca.SX.sym("x", nz)
+    c = ca.SX.sym("c", loop.controller.n_state)
+    r = ca.SX.sym("ref", REF_SIZE)
+    w = ca.SX.sym("exo", loop.n_exo)
+    extra = [ca.SX.sym("plant", loop.plant_parameters.size)] if loop.parametric else []
+    out = step(x, c, r, w, *extra)
+    z = ca.vertcat(x, c)
+    return ca.Function("loop_jacobian", [x, c, r, w, *extra], [ca.jacobian(ca.vertcat(out[0], out[1]), z)])
 
 
 def hover_fixed_point(loop, psi: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -104,17 +214,13 @@ def linearize_loop(loop, psi: float = 0.0) -> LoopLinearization:
     nz, nc = x_star.size, c_star.size
     extra_val = [loop.plant_parameters] if loop.parametric else []
 
-    step = loop.step_expanded
+    J = np.asarray(_jacobian_function(loop)(x_star, c_star, ref, exo, *extra_val))
     x = ca.SX.sym("x", nz)
     c = ca.SX.sym("c", nc)
     r = ca.SX.sym("ref", REF_SIZE)
     w = ca.SX.sym("exo", loop.n_exo)
     extra = [ca.SX.sym("plant", v.size) for v in extra_val]
-    out = step(x, c, r, w, *extra)
     z = ca.vertcat(x, c)
-    z_next = ca.vertcat(out[0], out[1])
-    jac = ca.Function("loop_jacobian", [x, c, r, w, *extra], [ca.jacobian(z_next, z)])
-    J = np.asarray(jac(x_star, c_star, ref, exo, *extra_val))
 
     broken = loop.analysis_step.expand()
     a = ca.SX.sym("applied", broken.size1_in(4))

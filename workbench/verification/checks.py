@@ -26,9 +26,12 @@ controller Function, linearised at hover by CasADi):
 * ``sampled_stability``: the spectral radius of the Jacobian J of the step, must be < 1 by
   more than :data:`UNIT_CIRCLE_TOL` (an eigenvalue on the unit circle to rounding fails); the
   detail names the dominant state, the eigenvalues on the circle, the plant step, the
-  actuators and the sensors. Where CasADi's derivative is not finite at hover (the
-  boundary-layer law's ``norm_2`` at q = 0 gives 0/0) J is taken by central differences of
-  the same step Function, and the detail says so;
+  actuators and the sensors. The states of a sign() sliding law (Eq. 23), which neither
+  move nor act in a linearisation at hover, are removed first (their stability is
+  Theorem 1's, the ``reachability`` check) and named in the detail; a loop whose sensors
+  are read every n > 1 samples is periodic and is judged by its monodromy matrix
+  (:func:`workbench.simulation.linear.periodic_spectral_radius`). A derivative that is not
+  finite at hover fails the check and says so;
 * at the plant input (the loop broken there, :class:`~workbench.verification.margins.BrokenLoop`),
   only when ``sampled_stability`` passes (otherwise one ``margins`` info check says why):
   ``disk_margin`` per input and ``all`` (simultaneous), ``gain_margin`` and
@@ -49,7 +52,7 @@ import json
 import math
 from collections import Counter
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from html import escape
 
 import casadi as ca
@@ -61,8 +64,7 @@ from ..design.synthesis import hinf_norm
 from ..errors import ConfigError
 from ..notebook import html_table
 from ..simulation.closed_loop import ClosedLoop
-from ..simulation.linear import LoopLinearization, hover_fixed_point, linearize_loop
-from ..simulation.references import hover
+from ..simulation.linear import linearize_loop, periodic_spectral_radius, read_period
 from ..simulation.scenario import Scenario
 from ..simulation.sensors import GROUPS
 from .margins import BrokenLoop, MarginThresholds, frequency_grid, margin_checks, thresholds_from_mapping
@@ -275,43 +277,6 @@ def _thresholds(design: Design, thresholds) -> MarginThresholds:
     return t if thresholds is None else thresholds_from_mapping(asdict(t) | dict(thresholds), "thresholds")
 
 
-def _central_differences(f, points: list[np.ndarray], wrt: list[int], n_out: int) -> list[np.ndarray]:
-    """d(outputs 0..n_out-1, stacked) / d(inputs ``wrt``, stacked) of CasADi Function ``f`` at
-    ``points`` by central differences, step 1e-6 (1 + |x_i|) per entry."""
-    base = [np.asarray(p, dtype=float).ravel() for p in points]
-    sizes = [base[i].size for i in wrt]
-    cols = []
-    for j, i in enumerate(wrt):
-        for k in range(sizes[j]):
-            h = 1e-6 * (1.0 + abs(base[i][k]))
-            plus, minus = [b.copy() for b in base], [b.copy() for b in base]
-            plus[i][k] += h
-            minus[i][k] -= h
-            fp, fm = f(*plus), f(*minus)
-            cols.append(np.concatenate([(np.asarray(fp[o]) - np.asarray(fm[o])).ravel() / (2 * h) for o in range(n_out)]))
-    return np.column_stack(cols)
-
-
-def _finite_difference_linearization(loop: ClosedLoop, lin: LoopLinearization) -> LoopLinearization:
-    """The LoopLinearization of ``loop`` with J, A, B, C, D by central differences of the
-    loop's own step and analysis step at the same hover point (for a step whose CasADi
-    derivative is not finite there)."""
-    x_star, c_star = hover_fixed_point(loop)
-    ref = np.asarray(hover((0.0, 0.0, 0.0), 0.0).function()(0.0)).ravel()  # as hover_fixed_point
-    exo = np.zeros(loop.n_exo)
-    extra = [loop.plant_parameters] if loop.parametric else []
-    J = _central_differences(loop.step_expanded, [x_star, c_star, ref, exo, *extra], [0, 1], 2)
-    broken = loop.analysis_step.expand()
-    a_star = np.asarray(broken(x_star, c_star, ref, exo, np.zeros(broken.size1_in(4)), *extra)[2]).ravel()
-    pts = [x_star, c_star, ref, exo, a_star, *extra]
-    Z = _central_differences(broken, pts, [0, 1], 2)
-    Ba = _central_differences(broken, pts, [4], 2)
-    nz = Z.shape[0]
-    Cz = _central_differences(lambda *a: broken(*a)[2:], pts, [0, 1], 1)
-    Da = _central_differences(lambda *a: broken(*a)[2:], pts, [4], 1)
-    return replace(lin, jacobian=J, A=Z, B=Ba[:nz], C=Cz, D=Da)
-
-
 def _describe_loop(loop: ClosedLoop) -> str:
     act = loop.actuators
     if act.is_ideal:
@@ -334,28 +299,42 @@ def _loop_checks(design: Design, scenario: Scenario | None, thresholds: MarginTh
     Ts = design.sample_time
     scenario = Scenario(duration=Ts) if scenario is None else scenario
     loop = ClosedLoop.for_scenario(design, scenario)
-    lin = linearize_loop(loop)
+    full = linearize_loop(loop)
+    if not all(np.all(np.isfinite(M)) for M in (full.jacobian, full.A, full.B, full.C, full.D)):
+        bad = int(np.sum(~np.isfinite(full.jacobian)))
+        return [Check("loop", "sampled_stability", math.nan, "< 1", False,
+                      f"the derivative of the simulated step at hover has {bad} non-finite entries "
+                      f"(a law that is not differentiable there); {_describe_loop(loop)}")]
+    lin, removed = full.without(loop.controller.discontinuous_state_names)
+    period = read_period(loop)
     how = "Jacobian of the simulated step by CasADi AD"
-    if not (np.all(np.isfinite(lin.jacobian)) and all(np.all(np.isfinite(M)) for M in (lin.A, lin.B, lin.C, lin.D))):
-        bad = int(np.sum(~np.isfinite(lin.jacobian)))
-        lin = _finite_difference_linearization(loop, lin)
-        how = (f"Jacobian by central differences of the simulated step (CasADi's derivative has {bad} "
-               "non-finite entries at hover)")
-    eig = np.linalg.eigvals(lin.jacobian)
-    rho = float(np.max(np.abs(eig)))
+    if period > 1:
+        rho = periodic_spectral_radius(loop, lin)
+        how += (f"; the loop is periodic (sensors read every {period} samples): rho(J_{period - 1} ... J_0)^(1/{period}), "
+                "the monodromy matrix's spectral radius per sample")
+    else:
+        rho = lin.spectral_radius
+    eig = np.linalg.eigvals(lin.jacobian) if lin.jacobian.shape[0] <= 400 else np.array([rho])
     on_circle = np.abs(np.abs(eig) - 1.0) <= UNIT_CIRCLE_TOL
-    w, v = np.linalg.eig(lin.jacobian)
-    circle_states = sorted({lin.state_names[int(np.argmax(np.abs(v[:, k])))] for k in np.flatnonzero(np.abs(np.abs(w) - 1.0) <= UNIT_CIRCLE_TOL)})
-    circle = (f"; {int(np.sum(on_circle))} eigenvalue(s) on the unit circle (states {', '.join(circle_states)})"
-              if np.any(on_circle) else "")
-    passed = rho < 1.0 - UNIT_CIRCLE_TOL
+    circle = f"; {int(np.sum(on_circle))} eigenvalue(s) on the unit circle" if np.any(on_circle) else ""
+    neutral = ""
+    if removed:
+        neutral = (f"; the states of the sign() sliding law (Eq. 23: {len(removed)}, {', '.join(removed[:3])}, ...) "
+                   "neither move nor act at hover in the linearisation (sign has derivative 0; eigenvalue 1): "
+                   "removed, their stability is Theorem 1's (reachability)")
+    passed = bool(rho < 1.0 - UNIT_CIRCLE_TOL)
     out = [Check("loop", "sampled_stability", rho, "< 1", passed,
-                 f"{how}, {lin.jacobian.shape[0]} states; dominant state {lin.dominant_state()}{circle}; "
-                 f"{_describe_loop(loop)}")]
+                 f"{how}, {lin.jacobian.shape[0]} states; dominant state {lin.dominant_state() if period == 1 else 'n/a'}"
+                 f"{circle}{neutral}; {_describe_loop(loop)}")]
     if not passed:
         out.append(Check("loop", "margins", math.nan, "(not computed)", None,
                          f"the margins at the plant input are not computed: the linearised loop is not "
                          f"asymptotically stable (spectral radius {rho:.6g}), and margins of such a loop mean nothing"))
+        return out
+    if period > 1:
+        out.append(Check("loop", "margins", math.nan, "(not computed)", None,
+                         f"the margins at the plant input are not computed: the loop is periodic (sensors read "
+                         f"every {period} samples), and the LTI margins do not apply to it"))
         return out
     broken = BrokenLoop(lin.A, lin.B, lin.C, lin.D, lin.sample_time)
     omega = frequency_grid(Ts, MARGIN_GRID_PER_DECADE)

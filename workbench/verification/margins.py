@@ -248,23 +248,45 @@ class LoopBreak:
 
 
 def _siso_response(L: control.StateSpace, omega) -> np.ndarray:
-    z = np.exp(1j * np.atleast_1d(omega) * L.dt)
-    return np.asarray(L(z, squeeze=False)).reshape(-1)
+    """L(e^{j w Ts}) of a SISO loop, by one linear solve per frequency."""
+    return _response(L, np.atleast_1d(np.asarray(omega, dtype=float)))[:, 0, 0]
 
 
-def _one_break(L: control.StateSpace, name: str, stable: bool) -> LoopBreak:
+def _roots(f, omega: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """The zeros of the real function ``f`` between the grid points where it changes sign."""
+    k = np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0)
+    return np.array([brentq(f, omega[i], omega[i + 1], xtol=1e-12 * omega[i + 1]) for i in k])
+
+
+def _one_break(L: control.StateSpace, name: str, stable: bool, omega: np.ndarray | None = None) -> LoopBreak:
+    """Classical margins of one SISO loop from its frequency response (no polynomials).
+
+    Gain crossovers are the zeros of |L| - 1, phase crossovers the zeros of Im L with
+    Re L < 0 (plus the band's ends z = 1 and z = -1, where L is real), each refined by
+    brentq between grid points. (python-control 0.10.2's ``stability_margins`` works on the
+    loop's polynomials, whose roots are inaccurate for the 30-state loops here: it found a
+    gain crossover at 550 rad/s where |L| = 0.08 on PP's pedal break.)
+    """
     Ts = L.dt
     if not stable:
         return LoopBreak(name, 1.0, 1.0, math.nan, 0.0, math.nan, 0.0, 0.0, False)
-    with warnings.catch_warnings():  # the 'poly' -> 'frd' fallback note, singular L at z = 1
-        warnings.simplefilter("ignore")
-        gm, pm, _sm, wpc, wgc, _wms = control.stability_margins(L, returnall=True)
-        Lend = _siso_response(L, ends := np.array([0.0, math.pi / Ts]))
-    gm, wpc, pm, wgc = (np.atleast_1d(np.asarray(v, dtype=float)) for v in (gm, wpc, pm, wgc))
-    # python-control 0.10.2 misses phase crossovers at the ends of the band (z = 1, z = -1),
-    # where L is real: a negative L there is a phase crossover
-    for w, v in zip(ends, Lend):
-        if np.isfinite(v) and v.real < 0 and abs(v.imag) < 1e-9 * max(1.0, abs(v)) and not np.any(np.isclose(wpc, w)):
+    omega = frequency_grid(Ts) if omega is None else np.asarray(omega, dtype=float)
+    resp = _siso_response(L, omega)
+    mag = np.abs(resp)
+    wgc = _roots(lambda w: abs(_siso_response(L, w)[0]) - 1.0, omega, mag - 1.0)
+    wpc = _roots(lambda w: _siso_response(L, w)[0].imag, omega, resp.imag)
+    Lpc = _siso_response(L, wpc) if wpc.size else np.zeros(0, complex)
+    neg = Lpc.real < 0
+    wpc, gm = wpc[neg], -1.0 / Lpc.real[neg]
+    ends = np.array([0.0, math.pi / Ts])
+    Lend = []
+    for w in ends:  # a pole at z = 1 (an integrator) or z = -1: no crossover there
+        try:
+            Lend.append(_siso_response(L, w)[0])
+        except np.linalg.LinAlgError:
+            Lend.append(complex(math.inf))
+    for w, v in zip(ends, Lend):  # phase crossovers at the ends of the band
+        if np.isfinite(v) and v.real < 0 and abs(v.imag) < 1e-9 * max(1.0, abs(v)):
             gm, wpc = np.append(gm, -1.0 / v.real), np.append(wpc, w)
     ok = np.isfinite(gm) & (gm > 0)
     gm, wpc = gm[ok], wpc[ok]
@@ -274,21 +296,22 @@ def _one_break(L: control.StateSpace, name: str, stable: bool) -> LoopBreak:
     db = np.abs(20 * np.log10(gm)) if gm.size else np.array([])
     w_pc = float(wpc[np.argmin(db)]) if gm.size else math.nan
     if wgc.size:
+        pm = np.mod(np.degrees(np.angle(_siso_response(L, wgc))) + 180.0 + 180.0, 360.0) - 180.0  # in [-180, 180)
         k = int(np.argmin(np.abs(pm)))
         pm_deg, w_c = float(pm[k]), float(wgc[k])
         lag = np.radians(np.mod(pm, 360.0))  # the phase a delay must add, in [0, 2 pi)
-        with np.errstate(divide="ignore"):
-            tau = float(np.min(np.where(wgc > 0, lag / wgc, math.inf)))
+        tau = float(np.min(lag / wgc))
     else:
         pm_deg, w_c, tau = math.inf, math.nan, math.inf
     return LoopBreak(name, upper, lower, w_pc, pm_deg, w_c, tau, tau / Ts, True)
 
 
-def loop_margins(loop: BrokenLoop) -> list[LoopBreak]:
-    """Gain, phase and delay margins of each loop break (python-control's ``stability_margins``
-    with ``returnall=True`` on the SISO loop from a_i to -u_i, the other inputs closed)."""
+def loop_margins(loop: BrokenLoop, omega: np.ndarray | None = None) -> list[LoopBreak]:
+    """Gain, phase and delay margins of each loop break (the SISO loop from a_i to -u_i,
+    the other inputs closed), from its frequency response on ``omega`` (default
+    :func:`frequency_grid`), crossings refined by root finding (:func:`_one_break`)."""
     stable = _stable(loop)
-    return [_one_break(_broken_at(loop, [i]), name, stable) for i, name in enumerate(loop.input_names)]
+    return [_one_break(_broken_at(loop, [i]), name, stable, omega) for i, name in enumerate(loop.input_names)]
 
 
 # --------------------------------------------------------------------------- delay margin
@@ -436,7 +459,7 @@ def margin_checks(loop: BrokenLoop, thresholds: MarginThresholds | None = None,
                           unstable + f"{'simultaneous, ' if d.channel == 'all' else ''}gain "
                           f"[{_db(d.gain_lower_db)}, {_db(d.gain_upper_db)}] or phase +-{d.phase_deg:.4g} deg, "
                           f"at {d.frequency:.4g} rad/s"))
-    for b in loop_margins(loop):
+    for b in loop_margins(loop, omega):
         out.append(_entry(b.channel, "gain_margin", b.gain_margin_db, f">= {t.gain_margin_db:g} dB",
                           b.stable and b.gain_margin_db >= t.gain_margin_db,
                           unstable + f"upper {_db(b.gain_upper_db)}, lower {_db(b.gain_lower_db)}"
