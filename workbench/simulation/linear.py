@@ -12,7 +12,8 @@ the loop that is simulated (and, through the same controller Function, flown).
   ``G e = 0``). No wind, no noise, no bias: the linearisation point is the nominal one
   (a constant bias moves the equilibrium, not the loop's dynamics to first order).
 * :func:`linearize_loop`: ``J = d(x_next, ctrl_state_next) / d(x, ctrl_state)`` at that
-  point (its spectral radius is ``sampled_stability``), and the loop broken at the plant
+  point (its spectral radius is ``sampled_stability``; the quantiser as the identity, see
+  below), and the loop broken at the plant
   input (the matrices of :class:`workbench.verification.margins.BrokenLoop`) from the applied command ``a`` (4)
   to the command ``u`` the loop would apply (:attr:`ClosedLoop.analysis_step`), whose loop
   closed by ``a = u`` is ``J`` again (a test checks it).
@@ -179,14 +180,18 @@ def periodic_spectral_radius(loop, lin: LoopLinearization, psi: float = 0.0) -> 
 
 
 def _jacobian_function(loop) -> ca.Function:
-    step = loop.step_expanded
+    """J of the loop that runs, from :attr:`ClosedLoop.analysis_step` closed by its own
+    command (the applied command is the loop's: the step as simulated, but with the
+    quantiser as the identity, whose derivative would otherwise be 0 and open the loop)."""
+    broken = loop.analysis_step.expand()
     nz = loop.layout.n_total
     x = ca.SX.sym("x", nz)
     c = ca.SX.sym("c", loop.controller.n_state)
     r = ca.SX.sym("ref", REF_SIZE)
     w = ca.SX.sym("exo", loop.n_exo)
     extra = [ca.SX.sym("plant", loop.plant_parameters.size)] if loop.parametric else []
-    out = step(x, c, r, w, *extra)
+    command = broken(x, c, r, w, ca.SX.zeros(broken.size1_in(4)), *extra)[2]  # does not depend on ``applied``
+    out = broken(x, c, r, w, command, *extra)
     z = ca.vertcat(x, c)
     return ca.Function("loop_jacobian", [x, c, r, w, *extra], [ca.jacobian(ca.vertcat(out[0], out[1]), z)])
 
