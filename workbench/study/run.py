@@ -296,7 +296,7 @@ def run_design(
         tell("verify")
         t0 = time.perf_counter()
         try:
-            verification = verify(design)
+            verification = verify(design, study.scenario)  # the loop the study runs: its plant settings and sensors
         except Exception as exc:  # noqa: BLE001
             notes.append(f"verify failed: {_describe(exc)}")
         timing["verify"] = time.perf_counter() - t0

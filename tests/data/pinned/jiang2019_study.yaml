@@ -11,13 +11,9 @@ produced_by:
   wind_discretisation: exact
   uncertainty: paper (Delta printed after Eq. 37)
   workbench_version: 0.1.0
-  git_commit: 91b5d6c378b2fb2bed26bed9667128233af659c8
-  date: '2026-12-15'
+  git_commit: efe29143916c73d997bfb4e8ee18434801ab8b26
+  date: '2026-12-17'
   platform: Linux x86_64, Python 3.11.7, numpy 2.4.6, casadi 3.8.2, gcc (Debian 12.2.0-14+deb12u1) 12.2.0
-  appended: the actuation columns (actuation, at_amplitude_limit, at_rate_limit, high_frequency_cutoff, high_frequency_power,
-    rms_rate, total_variation) and their chaotic tolerances were appended on 2026-12-17 from a run of `python -m
-    tests.pinned` at commit 4931b76 (tolerances measured the same way); every other column and tolerance is as recorded
-    at git_commit above; actuation_detail is not pinned (tests/pinned.py NOT_PINNED)
 trusted_because:
 - 'tests/test_study.py::test_paper_study_runs: the ranking Theorem 2 predicts (output ISM below the projection ISM
   on the same PP gains), every design but BSDO survives, BSDO diverges at 7.74 s (controller T_m <= 0.05 m g) after
@@ -38,7 +34,7 @@ tolerances:
     atol: 1.0e-12
     reason: 'the run is deterministic (seeded wind, fixed-step RK4) and bit-identical on one machine; rounding-level
       perturbations of the wind (factor 1 + k 2^-52, k = +-1, +-2, +-4) move no column of the non-chaotic designs
-      by more than 6.3e-14 relative, so rtol 1e-6 leaves room for libm / compiler (FMA) differences across machines
+      by more than 5.4e-14 relative, so rtol 1e-6 leaves room for libm / compiler (FMA) differences across machines
       and still catches any change of the model, the controller or the metrics; atol 1e-12 for zero columns (saturation
       fractions: the paper''s airframe has no actuator limits)'
   exact: integers (samples), booleans (diverged, verified), strings (divergence_reason, error) and None compare
@@ -47,59 +43,59 @@ tolerances:
   chaotic:
     first_order_output_ism:
       rms_position_error:
-        rtol: 0.0018
-        measured_relative_change: 0.000178
+        rtol: 0.0026
+        measured_relative_change: 0.000255
       rms_position_error_axes[0]:
-        rtol: 0.095
-        measured_relative_change: 0.00946
+        rtol: 0.047
+        measured_relative_change: 0.00473
       rms_position_error_axes[1]:
-        rtol: 0.0028
-        measured_relative_change: 0.00028
+        rtol: 0.0034
+        measured_relative_change: 0.000342
       rms_position_error_axes[2]:
-        rtol: 0.00065
-        measured_relative_change: 6.53e-05
+        rtol: 0.00058
+        measured_relative_change: 5.77e-05
       rms_position_error_window:
-        rtol: 0.051
-        measured_relative_change: 0.00509
+        rtol: 0.073
+        measured_relative_change: 0.00731
       final_position_error:
-        rtol: 0.64
-        measured_relative_change: 0.0641
+        rtol: 0.56
+        measured_relative_change: 0.0556
       rms_yaw_error:
-        rtol: 0.26
-        measured_relative_change: 0.0262
+        rtol: 0.4
+        measured_relative_change: 0.0404
       max_yaw_error:
-        rtol: 0.14
-        measured_relative_change: 0.0136
+        rtol: 0.31
+        measured_relative_change: 0.0305
       rms_control[0]:
-        rtol: 0.00026
-        measured_relative_change: 2.65e-05
+        rtol: 0.00035
+        measured_relative_change: 3.47e-05
       rms_control[1]:
-        rtol: 0.06
-        measured_relative_change: 0.00601
+        rtol: 0.025
+        measured_relative_change: 0.00252
       rms_control[2]:
-        rtol: 0.0037
-        measured_relative_change: 0.000373
+        rtol: 0.0056
+        measured_relative_change: 0.000555
       rms_control[3]:
-        rtol: 0.00087
-        measured_relative_change: 8.7e-05
+        rtol: 0.0012
+        measured_relative_change: 0.000121
       rms_control_total:
-        rtol: 0.00087
-        measured_relative_change: 8.7e-05
+        rtol: 0.0012
+        measured_relative_change: 0.000121
       chattering[0]:
-        rtol: 0.0082
-        measured_relative_change: 0.000818
+        rtol: 0.0079
+        measured_relative_change: 0.000792
       chattering[1]:
-        rtol: 0.044
-        measured_relative_change: 0.00444
+        rtol: 0.052
+        measured_relative_change: 0.00518
       chattering[2]:
-        rtol: 0.25
-        measured_relative_change: 0.0246
+        rtol: 0.15
+        measured_relative_change: 0.0145
       chattering[3]:
-        rtol: 0.0064
-        measured_relative_change: 0.000639
+        rtol: 0.0055
+        measured_relative_change: 0.000552
       chattering_total:
-        rtol: 0.0064
-        measured_relative_change: 0.000638
+        rtol: 0.0055
+        measured_relative_change: 0.000552
       rms_rate[0]:
         rtol: 0.081
         measured_relative_change: 0.00812
@@ -146,23 +142,23 @@ designs:
     rms_position_error: 0.52916773569306
     rms_position_error_axes[0]: 0.08431788351037865
     rms_position_error_axes[1]: 0.5088466283783823
-    rms_position_error_axes[2]: 0.11825436908124075
-    rms_position_error_window: 0.3892587211311395
+    rms_position_error_axes[2]: 0.11825436908124062
+    rms_position_error_window: 0.38925872113113963
     window_start: 10.0
     max_position_error: 2.1985087872528615
     final_position_error: 0.22063100802345684
     rms_yaw_error: 0.01932711476501478
     max_yaw_error: 0.07188602358129836
-    rms_control[0]: 0.008605556903832448
-    rms_control[1]: 0.020705199396082972
+    rms_control[0]: 0.008605556903832445
+    rms_control[1]: 0.020705199396082966
     rms_control[2]: 0.06580399110258486
     rms_control[3]: 0.05897759865864706
-    rms_control_total: 0.09116623980523787
-    chattering[0]: 1.0791321578543788e-05
-    chattering[1]: 3.0974258604534724e-05
-    chattering[2]: 0.00010846490118308578
-    chattering[3]: 0.00010120808854040325
-    chattering_total: 0.00025143856990656756
+    rms_control_total: 0.09116623980523786
+    chattering[0]: 1.0791321578543881e-05
+    chattering[1]: 3.097425860453485e-05
+    chattering[2]: 0.00010846490118308605
+    chattering[3]: 0.0001012080885404039
+    chattering_total: 0.0002514385699065687
     saturation_fraction[0]: 0.0
     saturation_fraction[1]: 0.0
     saturation_fraction[2]: 0.0
@@ -172,9 +168,6 @@ designs:
     diverged: false
     divergence_time: null
     divergence_reason: null
-    verified: true
-    published_rms: 2.151
-    error: null
     rms_rate[0]: 0.0015147280933575553
     rms_rate[1]: 0.026036571028212448
     rms_rate[2]: 0.04188581693127446
@@ -200,27 +193,30 @@ designs:
     high_frequency_cutoff[2]: 10.0
     high_frequency_cutoff[3]: 10.0
     actuation: ok
+    verified: false
+    published_rms: 2.151
+    error: null
   pp_ism:
     rms_position_error: 0.5288537970209455
-    rms_position_error_axes[0]: 0.09751165045092058
-    rms_position_error_axes[1]: 0.5060704444684643
-    rms_position_error_axes[2]: 0.1186192306723454
-    rms_position_error_window: 0.388449649296548
+    rms_position_error_axes[0]: 0.09751165045092078
+    rms_position_error_axes[1]: 0.5060704444684642
+    rms_position_error_axes[2]: 0.11861923067234534
+    rms_position_error_window: 0.38844964929654807
     window_start: 10.0
-    max_position_error: 2.198539204231843
-    final_position_error: 0.2098055854063253
-    rms_yaw_error: 0.017251108603662496
+    max_position_error: 2.1985392042318432
+    final_position_error: 0.20980558540632469
+    rms_yaw_error: 0.017251108603662503
     max_yaw_error: 0.07643699639786972
     rms_control[0]: 0.008604304705301031
-    rms_control[1]: 0.020556843938658066
-    rms_control[2]: 0.06582464097571736
+    rms_control[1]: 0.020556843938658073
+    rms_control[2]: 0.06582464097571737
     rms_control[3]: 0.05877278748227933
     rms_control_total: 0.09101506358949193
-    chattering[0]: 1.078854345045862e-05
-    chattering[1]: 3.0253335092098536e-05
-    chattering[2]: 0.00010850284439640347
-    chattering[3]: 0.00010066781230714486
-    chattering_total: 0.00025021253524610545
+    chattering[0]: 1.0788543450458675e-05
+    chattering[1]: 3.0253335092098556e-05
+    chattering[2]: 0.00010850284439640288
+    chattering[3]: 0.00010066781230714457
+    chattering_total: 0.0002502125352461047
     saturation_fraction[0]: 0.0
     saturation_fraction[1]: 0.0
     saturation_fraction[2]: 0.0
@@ -230,9 +226,6 @@ designs:
     diverged: false
     divergence_time: null
     divergence_reason: null
-    verified: false
-    published_rms: 1.954
-    error: null
     rms_rate[0]: 0.0015134841103616227
     rms_rate[1]: 0.026037030564929693
     rms_rate[2]: 0.04189491616063184
@@ -258,27 +251,30 @@ designs:
     high_frequency_cutoff[2]: 10.0
     high_frequency_cutoff[3]: 10.0
     actuation: ok
+    verified: false
+    published_rms: 1.954
+    error: null
   pp_output_ism:
     rms_position_error: 0.341631737353999
     rms_position_error_axes[0]: 0.07427893122111519
-    rms_position_error_axes[1]: 0.3194309832560921
-    rms_position_error_axes[2]: 0.09570126059883606
+    rms_position_error_axes[1]: 0.3194309832560922
+    rms_position_error_axes[2]: 0.09570126059883609
     rms_position_error_window: 0.2240530963898431
     window_start: 10.0
     max_position_error: 1.4697947113405894
     final_position_error: 0.31272512451269807
-    rms_yaw_error: 0.0001718241136440436
+    rms_yaw_error: 0.0001718241136440428
     max_yaw_error: 0.00387696152558048
-    rms_control[0]: 0.009886715273875756
+    rms_control[0]: 0.009886715273875754
     rms_control[1]: 0.08048614178957593
-    rms_control[2]: 0.1060351280186512
-    rms_control[3]: 0.06034993192044861
+    rms_control[2]: 0.10603512801865121
+    rms_control[3]: 0.0603499319204486
     rms_control_total: 0.1464968559929289
-    chattering[0]: 2.1100046728676902e-05
-    chattering[1]: 0.0003174738411647395
-    chattering[2]: 0.00031849516183639354
-    chattering[3]: 0.006881078746091387
-    chattering_total: 0.007538147795821197
+    chattering[0]: 2.1100046728676827e-05
+    chattering[1]: 0.0003174738411647406
+    chattering[2]: 0.0003184951618363947
+    chattering[3]: 0.006881078746091368
+    chattering_total: 0.00753814779582118
     saturation_fraction[0]: 0.0
     saturation_fraction[1]: 0.0
     saturation_fraction[2]: 0.0
@@ -288,9 +284,6 @@ designs:
     diverged: false
     divergence_time: null
     divergence_reason: null
-    verified: false
-    published_rms: 0.453
-    error: null
     rms_rate[0]: 0.017458590992271983
     rms_rate[1]: 0.38173836556204327
     rms_rate[2]: 0.3100710311708674
@@ -316,27 +309,30 @@ designs:
     high_frequency_cutoff[2]: 10.0
     high_frequency_cutoff[3]: 10.0
     actuation: ok
+    verified: false
+    published_rms: 0.453
+    error: null
   hinf_ism:
-    rms_position_error: 0.9859223358162572
-    rms_position_error_axes[0]: 0.18720990864718992
-    rms_position_error_axes[1]: 0.9473149460421424
-    rms_position_error_axes[2]: 0.19897159438189727
-    rms_position_error_window: 0.7976856843839615
+    rms_position_error: 0.9859223358372959
+    rms_position_error_axes[0]: 0.187209908649197
+    rms_position_error_axes[1]: 0.947314946062737
+    rms_position_error_axes[2]: 0.19897159438617928
+    rms_position_error_window: 0.7976856844042468
     window_start: 10.0
-    max_position_error: 3.2258023215603804
-    final_position_error: 0.49886426486999663
-    rms_yaw_error: 0.01764606536878883
-    max_yaw_error: 0.05448987620074819
-    rms_control[0]: 0.006393055574652181
-    rms_control[1]: 0.020228726164159685
-    rms_control[2]: 0.052450423815620796
-    rms_control[3]: 0.05858047814182296
-    rms_control_total: 0.08144195417331296
-    chattering[0]: 6.522618747496709e-06
-    chattering[1]: 2.9490354132289713e-05
-    chattering[2]: 7.196327686547453e-05
-    chattering[3]: 9.877445589788573e-05
-    chattering_total: 0.00020675070564314668
+    max_position_error: 3.225802321621938
+    final_position_error: 0.49886426488181684
+    rms_yaw_error: 0.017646065368773358
+    max_yaw_error: 0.054489876199601994
+    rms_control[0]: 0.006393055574609034
+    rms_control[1]: 0.020228726164099146
+    rms_control[2]: 0.052450423814889034
+    rms_control[3]: 0.05858047814183061
+    rms_control_total: 0.08144195417282869
+    chattering[0]: 6.522618747360727e-06
+    chattering[1]: 2.9490354133833766e-05
+    chattering[2]: 7.19632768633528e-05
+    chattering[3]: 9.87744558978492e-05
+    chattering_total: 0.0002067507056423965
     saturation_fraction[0]: 0.0
     saturation_fraction[1]: 0.0
     saturation_fraction[2]: 0.0
@@ -346,9 +342,6 @@ designs:
     diverged: false
     divergence_time: null
     divergence_reason: null
-    verified: false
-    published_rms: 3.114
-    error: null
     rms_rate[0]: 0.001443133328647782
     rms_rate[1]: 0.02641560350891678
     rms_rate[2]: 0.034708410606770275
@@ -374,27 +367,30 @@ designs:
     high_frequency_cutoff[2]: 10.0
     high_frequency_cutoff[3]: 10.0
     actuation: ok
+    verified: false
+    published_rms: 3.114
+    error: null
   first_order_output_ism:
-    rms_position_error: 0.1938476488932117
-    rms_position_error_axes[0]: 0.013550947493898798
-    rms_position_error_axes[1]: 0.16609517322498848
-    rms_position_error_axes[2]: 0.09902361453110378
-    rms_position_error_window: 0.04426626189874827
+    rms_position_error: 0.1938483767428374
+    rms_position_error_axes[0]: 0.013487723538468822
+    rms_position_error_axes[1]: 0.16609989052453022
+    rms_position_error_axes[2]: 0.0990257585041479
+    rms_position_error_window: 0.04427104275696892
     window_start: 10.0
-    max_position_error: 1.1986311592398828
-    final_position_error: 0.02753504964535353
-    rms_yaw_error: 0.03404938563384246
-    max_yaw_error: 0.15608981613006545
-    rms_control[0]: 0.01347240424707447
-    rms_control[1]: 0.027858305880410883
-    rms_control[2]: 0.10766812343121197
-    rms_control[3]: 79.21077733493664
-    rms_control_total: 79.2108565540136
-    chattering[0]: 2.0184032308991137e-05
-    chattering[1]: 0.004717770339984245
-    chattering[2]: 0.00043414752133995424
-    chattering[3]: 156.15017421838834
-    chattering_total: 156.15534632028198
+    max_position_error: 1.1986311590438259
+    final_position_error: 0.02671300819565081
+    rms_yaw_error: 0.033495371794104854
+    max_yaw_error: 0.15830325507283183
+    rms_control[0]: 0.013472290397373231
+    rms_control[1]: 0.027922938448819365
+    rms_control[2]: 0.10766343090314404
+    rms_control[3]: 79.20968854305163
+    rms_control_total: 79.20976777957819
+    chattering[0]: 2.0182167206074305e-05
+    chattering[1]: 0.004714567059566371
+    chattering[2]: 0.00043329192160830067
+    chattering[3]: 156.151767054557
+    chattering_total: 156.1569350957054
     saturation_fraction[0]: 0.0
     saturation_fraction[1]: 0.0
     saturation_fraction[2]: 0.0
@@ -404,9 +400,6 @@ designs:
     diverged: false
     divergence_time: null
     divergence_reason: null
-    verified: false
-    published_rms: null
-    error: null
     rms_rate[0]: 0.002502816627927053
     rms_rate[1]: 3.1923167126326053
     rms_rate[2]: 0.257345974979754
@@ -432,6 +425,9 @@ designs:
     high_frequency_cutoff[2]: 10.0
     high_frequency_cutoff[3]: 10.0
     actuation: chattering
+    verified: false
+    published_rms: null
+    error: null
   bsdo:
     rms_position_error: 0.3430608831924653
     rms_position_error_axes[0]: 0.0097355832688125
@@ -462,9 +458,6 @@ designs:
     diverged: true
     divergence_time: 7.74
     divergence_reason: 't = 7.74 s: controller status 1: the controller''s T_m <= 0.05 m g (Eq. 33 divides by T_m)'
-    verified: true
-    published_rms: 0.584
-    error: null
     rms_rate[0]: .nan
     rms_rate[1]: .nan
     rms_rate[2]: .nan
@@ -490,27 +483,30 @@ designs:
     high_frequency_cutoff[2]: 10.0
     high_frequency_cutoff[3]: 10.0
     actuation: ok
+    verified: false
+    published_rms: 0.584
+    error: null
   lqr_output_ism:
-    rms_position_error: 0.2927673971198649
-    rms_position_error_axes[0]: 0.008177664865514885
+    rms_position_error: 0.2927673971198648
+    rms_position_error_axes[0]: 0.008177664865514822
     rms_position_error_axes[1]: 0.27284442774422313
     rms_position_error_axes[2]: 0.10583852258330174
-    rms_position_error_window: 0.09372519963077369
+    rms_position_error_window: 0.09372519963077372
     window_start: 10.0
-    max_position_error: 1.5266447345116398
-    final_position_error: 0.022320544805110004
-    rms_yaw_error: 0.0005614771307565849
-    max_yaw_error: 0.010526301606359922
+    max_position_error: 1.5266447345116394
+    final_position_error: 0.022320544805111128
+    rms_yaw_error: 0.0005614771307565864
+    max_yaw_error: 0.010526301606360366
     rms_control[0]: 0.008031237263442154
-    rms_control[1]: 0.04946523418327644
+    rms_control[1]: 0.04946523418327645
     rms_control[2]: 0.09135812724127365
     rms_control[3]: 0.060604215329806976
     rms_control_total: 0.12054247588946597
-    chattering[0]: 1.3556545937268483e-05
-    chattering[1]: 0.00036641129016830646
-    chattering[2]: 0.0003638558495952167
+    chattering[0]: 1.3556545937268524e-05
+    chattering[1]: 0.000366411290168308
+    chattering[2]: 0.0003638558495952162
     chattering[3]: 0.006884284586361004
-    chattering_total: 0.007628108272061796
+    chattering_total: 0.0076281082720617965
     saturation_fraction[0]: 0.0
     saturation_fraction[1]: 0.0
     saturation_fraction[2]: 0.0
@@ -520,9 +516,6 @@ designs:
     diverged: false
     divergence_time: null
     divergence_reason: null
-    verified: false
-    published_rms: null
-    error: null
     rms_rate[0]: 0.009573850208176742
     rms_rate[1]: 0.5095803525603378
     rms_rate[2]: 0.35371403144372937
@@ -548,27 +541,30 @@ designs:
     high_frequency_cutoff[2]: 10.0
     high_frequency_cutoff[3]: 10.0
     actuation: ok
+    verified: false
+    published_rms: null
+    error: null
   hinf_output_ism:
-    rms_position_error: 0.5948367261665347
-    rms_position_error_axes[0]: 0.04669246691325884
-    rms_position_error_axes[1]: 0.5717693864408581
-    rms_position_error_axes[2]: 0.15725874557275854
-    rms_position_error_window: 0.38961836998390836
+    rms_position_error: 0.5948367261775279
+    rms_position_error_axes[0]: 0.04669246691184207
+    rms_position_error_axes[1]: 0.5717693864518465
+    rms_position_error_axes[2]: 0.15725874557481878
+    rms_position_error_window: 0.3896183699854196
     window_start: 10.0
-    max_position_error: 2.4874084445071536
-    final_position_error: 0.11933259138063089
-    rms_yaw_error: 9.182744437223008e-06
-    max_yaw_error: 0.0003521963891159885
-    rms_control[0]: 0.006978670324746305
-    rms_control[1]: 0.039328151711253444
-    rms_control[2]: 0.0671941260846404
-    rms_control[3]: 0.05953121794542826
-    rms_control_total: 0.09825691755224927
-    chattering[0]: 1.0095546969711103e-05
-    chattering[1]: 0.00012504945992711353
-    chattering[2]: 0.00013418900598091978
-    chattering[3]: 0.006973413212351522
-    chattering_total: 0.0072427472252292666
+    max_position_error: 2.4874084445643554
+    final_position_error: 0.11933259140263022
+    rms_yaw_error: 9.18274445262767e-06
+    max_yaw_error: 0.0003521963897958891
+    rms_control[0]: 0.006978670324681913
+    rms_control[1]: 0.039328151710361525
+    rms_control[2]: 0.06719412608366901
+    rms_control[3]: 0.059531217945452526
+    rms_control_total: 0.098256917551238
+    chattering[0]: 1.0095546969598096e-05
+    chattering[1]: 0.00012504945992286587
+    chattering[2]: 0.00013418900597678826
+    chattering[3]: 0.006973413212350492
+    chattering_total: 0.007242747225219744
     saturation_fraction[0]: 0.0
     saturation_fraction[1]: 0.0
     saturation_fraction[2]: 0.0
@@ -578,9 +574,6 @@ designs:
     diverged: false
     divergence_time: null
     divergence_reason: null
-    verified: false
-    published_rms: null
-    error: null
     rms_rate[0]: 0.006918656787291697
     rms_rate[1]: 0.16381761434387554
     rms_rate[2]: 0.11744111223249762
@@ -606,3 +599,6 @@ designs:
     high_frequency_cutoff[2]: 10.0
     high_frequency_cutoff[3]: 10.0
     actuation: ok
+    verified: false
+    published_rms: null
+    error: null
