@@ -130,4 +130,7 @@ def run_settings(loop, scenario, Ts, N, backend, chunk, expand, info, plant=None
             "plant_parameters": dict(zip(PARAMETER_NAMES, map(float, plant[:n_p]))),
             "uncertainty_matrix": plant[n_p : n_p + 54].reshape(9, 6).T.tolist(),
         }
+        act = loop.actuators
+        if not act.is_ideal:  # the servo numbers this run flew (the tail of the plant vector)
+            settings["actuators"] = act.with_parameters(plant[plant.size - act.N_PARAMETERS :]).settings()
     return settings

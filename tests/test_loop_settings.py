@@ -1,0 +1,31 @@
+"""A result states the servos it flew (workbench/simulation/assembly.py run_settings).
+
+Source: "results carry their settings" (docs/design.md#results-carry-evidence): a parametric
+loop given perturbed servo numbers (a campaign sample, or its re-run) must state those
+numbers, not the airframe's nominal ones. (Planted: the settings taken from the loop's own
+actuator model -> the stated time constant is the nominal 0.03 s: fails.)
+"""
+
+from __future__ import annotations
+
+import workbench as wb
+from tests.conftest import ROOT
+from workbench.simulation import ClosedLoop, Scenario
+
+
+def test_parametric_run_states_the_servo_numbers_it_flew():
+    af = wb.load_airframe(ROOT / "models" / "jiang2019_servos.yaml")
+    d = wb.load_design(ROOT / "designs" / "jiang2019" / "pp.yaml", airframe=af)
+    sc = Scenario(duration=0.01)
+    loop = ClosedLoop.for_scenario(d, sc, parametric=True)
+    names = af.actuator_model().parameter_names()
+    pv = loop.plant_parameters.copy()
+    n = pv.size - len(names)
+    pv[n + names.index("col.bandwidth")] = 0.05  # a first-order servo's entry is its time constant
+    pv[n + names.index("lon.rate_limit")] = 2.5
+    r = loop.run(sc, plant=pv, backend="python")
+    act = r.settings["actuators"]
+    assert act["col"]["time_constant"] == 0.05 and act["lon"]["rate_limit"] == 2.5
+    assert act["ped"]["time_constant"] == af.actuator_model().channels[3].time_constant
+    nominal = loop.run(sc, backend="python")
+    assert nominal.settings["actuators"]["col"]["time_constant"] == 0.03
