@@ -23,6 +23,8 @@ import pytest
 import websocket  # websocket-client, a test dependency (pyproject.toml): missing, it fails
 import yaml
 
+from workbench.report import html as report_html
+
 from tests.test_study import DESIGNS, ROOT
 from workbench.cli import main
 
@@ -160,5 +162,6 @@ def test_report_renders_in_chromium(browser, eight_design_report, width):
     got = browser.send("Runtime.evaluate", expression=PROBE, returnByValue=True, awaitPromise=True)["result"]["value"]
     assert browser.errors() == []
     assert got["innerWidth"] == width
-    assert got["images"] == 8 and got["undecoded"] == []
+    # one image per figure of the report (workbench.report.html.FIGURES), all decoded
+    assert got["images"] == len(report_html.FIGURES) and got["undecoded"] == []
     assert got["scrollWidth"] <= got["innerWidth"], f"the page overflows at {width} px: {got['wide']}"
