@@ -10,10 +10,12 @@ the loop's state beyond the plant and the per-sample inputs those models need.
 The loop state ``x`` (what the rollout accumulates)::
 
     x = [plant state (nx) | servo states (n_servo) | memory]
-    memory = [held readings (12, if a group is read every > 1 samples)
-              | readings of the last L samples, newest first (12 L, L = max latency)
+    memory = [held readings (one per entry read every > 1 samples)
+              | per delayed entry i, its readings of the last latency_i samples, newest first
               | the command computed last sample (4, if computation_delay = 1)]
 
+Only the entries that need it have memory (a 2-sample latency on position is 6 states, not
+24): the loop state, hence the rollout's work per sample, grows with what is modelled.
 The physical part (plant and servos) is what a :class:`~workbench.simulation.result.SimResult`
 holds; the memory is the loop's bookkeeping and is dropped from results.
 
@@ -48,23 +50,38 @@ N_MEAS = len(sig.MEASUREMENT)
 
 @dataclass(frozen=True)
 class LoopLayout:
-    """Sizes of the loop state beyond the plant (module docstring)."""
+    """Sizes and places of the loop state beyond the plant (module docstring).
+
+    ``held`` lists the measurement entries read every > 1 samples; ``delayed`` the entries
+    with a latency, and ``depth`` their latencies (same order).
+    """
 
     n_plant: int
     n_servo: int
-    n_held: int
-    n_history: int
-    n_delay: int
+    held: tuple[int, ...] = ()
+    delayed: tuple[int, ...] = ()
+    depth: tuple[int, ...] = ()
+    n_delay: int = 0
 
     @classmethod
     def of(cls, n_plant: int, n_servo: int, sensors: SensorModel) -> LoopLayout:
-        held = N_MEAS if np.any(sensors.every_vector() > 1) else 0
-        return cls(n_plant, n_servo, held, N_MEAS * sensors.max_latency, len(sig.COMMAND) if sensors.computation_delay else 0)
+        every, lat = sensors.every_vector(), sensors.latency_vector()
+        delayed = tuple(int(i) for i in np.flatnonzero(lat > 0))
+        return cls(n_plant, n_servo, tuple(int(i) for i in np.flatnonzero(every > 1)), delayed,
+                   tuple(int(lat[i]) for i in delayed), len(sig.COMMAND) if sensors.computation_delay else 0)
 
     @property
     def n_physical(self) -> int:
         """Plant and servo states: what results keep."""
         return self.n_plant + self.n_servo
+
+    @property
+    def n_held(self) -> int:
+        return len(self.held)
+
+    @property
+    def n_history(self) -> int:
+        return int(sum(self.depth))
 
     @property
     def n_memory(self) -> int:
@@ -75,7 +92,7 @@ class LoopLayout:
         return self.n_physical + self.n_memory
 
     @property
-    def held(self) -> slice:
+    def held_slice(self) -> slice:
         a = self.n_physical
         return slice(a, a + self.n_held)
 
@@ -91,9 +108,9 @@ class LoopLayout:
 
     def memory_names(self) -> tuple[str, ...]:
         meas = sig.MEASUREMENT.names
-        names = [f"held[{n}]" for n in meas][: self.n_held]
-        for j in range(self.n_history // N_MEAS):
-            names += [f"reading[k-{j + 1}][{n}]" for n in meas]
+        names = [f"held[{meas[i]}]" for i in self.held]
+        for i, d in zip(self.delayed, self.depth):
+            names += [f"reading[k-{j + 1}][{meas[i]}]" for j in range(d)]
         names += [f"command[k-1][{n}]" for n in sig.COMMAND.names][: self.n_delay]
         return tuple(names)
 
@@ -120,22 +137,21 @@ def sense(sensors: SensorModel, layout: LoopLayout, x, noise, updates):
         caller's).
     """
     fresh = x[: N_MEAS] + noise
-    if layout.n_held:
+    held = x[layout.held_slice]
+    reading = [fresh[i] for i in range(N_MEAS)]
+    for j, i in enumerate(layout.held):
         # flags are exactly 0 or 1, so the blend is exact for finite readings
-        reading = updates * fresh + (1 - updates) * x[layout.held]
-    else:
-        reading = fresh
+        reading[i] = updates[i] * fresh[i] + (1 - updates[i]) * held[j]
     hist = x[layout.history]
-    L = layout.n_history // N_MEAS
-    lat = sensors.latency_vector()
-    seen = []
-    for i in range(N_MEAS):
-        seen.append(reading[i] if lat[i] == 0 else hist[(int(lat[i]) - 1) * N_MEAS + i])
-    seen = ca.vertcat(*seen)
-    memory_next = [reading] if layout.n_held else []
-    if L:
-        memory_next.append(ca.vertcat(reading, hist[: (L - 1) * N_MEAS]))
-    return seen, memory_next
+    seen = list(reading)
+    memory_next = [ca.vertcat(*(reading[i] for i in layout.held))] if layout.n_held else []
+    a = 0
+    for i, d in zip(layout.delayed, layout.depth):
+        block = hist[a : a + d]  # reading_{k-1}, ..., reading_{k-d} of entry i
+        seen[i] = block[d - 1]
+        memory_next.append(ca.vertcat(reading[i], block[: d - 1]) if d > 1 else reading[i])
+        a += d
+    return ca.vertcat(*seen), memory_next
 
 
 def initial_memory(sensors: SensorModel, layout: LoopLayout, x0: np.ndarray, noise0: np.ndarray,
@@ -144,8 +160,8 @@ def initial_memory(sensors: SensorModel, layout: LoopLayout, x0: np.ndarray, noi
     ``noise0``, the first row of bias plus noise of the ``exo`` input), the command of sample
     -1 the hover trim ``command0``."""
     reading0 = np.asarray(x0[:N_MEAS], dtype=float) + np.asarray(noise0, dtype=float)
-    parts = [reading0] if layout.n_held else []
-    parts += [np.tile(reading0, layout.n_history // N_MEAS)]
+    parts = [reading0[list(layout.held)]]
+    parts += [np.full(d, reading0[i]) for i, d in zip(layout.delayed, layout.depth)]
     if layout.n_delay:
         parts.append(np.asarray(command0, dtype=float))
     return np.concatenate(parts) if parts else np.zeros(0)
