@@ -12,7 +12,8 @@ the library is built and one run made before timing, so compile time is excluded
 
 Printed: the median of ``--repeat`` runs of each (SimResult.timing["run"], the rollout
 alone, and the whole ``run`` call), their ratio against the ideal baseline, and the sizes that
-explain it (SX instructions per sample, loop state, exo input width, C source size).
+explain it (SX instructions per sample, loop state, exo input width, C source size). The runs
+of the two loops are interleaved, so that a change of the shared machine's load hits both.
 
 Run:  .venv/bin/python benchmarks/realism.py [--repeat 15] [--duration 30]
 """
@@ -69,6 +70,7 @@ def main(argv=None) -> int:
     }
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
+        loops = {}
         for name, (design, sc) in cases.items():
             loop = ClosedLoop.for_scenario(design, sc)
             t0 = time.perf_counter()
@@ -76,17 +78,21 @@ def main(argv=None) -> int:
             t_build = time.perf_counter() - t0
             first = loop.run(sc, backend="compiled", cache_dir=tmp)  # warm-up, not timed
             assert not first.diverged, (name, first.divergence_reason)
-            run, total = [], []
-            for _ in range(args.repeat):
-                t0 = time.perf_counter()
-                r = loop.run(sc, backend="compiled", cache_dir=tmp)
-                total.append(time.perf_counter() - t0)
-                run.append(r.timing["run"])
+            loops[name] = (loop, sc)
             rows[name] = dict(
-                run=statistics.median(run), total=statistics.median(total), build=t_build,
+                run=[], total=[], build=t_build,
                 sx=loop.step_expanded.n_instructions(), n_state=loop.layout.n_total, n_exo=loop.n_exo,
                 n_ctrl=loop.controller.n_state, c_bytes=comp.source_size, N=sc.n_steps(loop.sample_time),
             )
+        # interleaved (ideal, realistic, ideal, ...): a change of the machine's load hits both
+        for _ in range(args.repeat):
+            for name, (loop, sc) in loops.items():
+                t0 = time.perf_counter()
+                r = loop.run(sc, backend="compiled", cache_dir=tmp)
+                rows[name]["total"].append(time.perf_counter() - t0)
+                rows[name]["run"].append(r.timing["run"])
+        for row in rows.values():
+            row["run"], row["total"] = statistics.median(row["run"]), statistics.median(row["total"])
     base = rows["ideal"]
     print(f"design {args.design}, {base['N']} samples ({args.duration:g} s at 1 ms), compiled rollout, "
           f"chunk {DEFAULT_CHUNK}, median of {args.repeat}")

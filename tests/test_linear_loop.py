@@ -100,7 +100,8 @@ def test_periodic_loop_radius_equals_the_product_of_phase_jacobians():
     Phi = np.eye(x.size + c.size)
     for k in range(4):
         exo = np.zeros(loop.n_exo)
-        exo[-12:] = (k % sens.every_vector() == 0).astype(float)
+        held = list(loop.layout.held)  # exo ends with the read flags of the held entries
+        exo[len(exo) - len(held):] = (k % sens.every_vector()[held] == 0).astype(float)
         Phi = _fd_jacobian(loop, x, c, ref, exo) @ Phi
     rho_fd = np.max(np.abs(np.linalg.eigvals(Phi))) ** 0.25
     assert rho == pytest.approx(rho_fd, abs=1e-7)

@@ -299,7 +299,7 @@ def test_ideal_loop_is_the_paper_loop(paper_design):
     measurement, and x[k + 1] = RK4(x[k], u[k]) of the numpy plant to 1e-12 (measured 7.3e-17)
     over 1 s of the paper's scenario.
 
-    Planted (copy): an ideal-sensor loop given the 26-entry exo input (``n_exo`` without the
+    Planted (copy): an ideal-sensor loop given the 26-entry exo input of the time (``n_exo`` without the
     ``is_ideal`` test): the loop no longer builds (RuntimeError in lumped_disturbance), fails.
     """
     sc = Scenario(duration=1.0, seed=7)

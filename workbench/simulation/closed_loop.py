@@ -162,7 +162,7 @@ class ClosedLoop:
     @property
     def n_exo(self) -> int:
         """Entries of the per-sample input: the wind, plus noise and read flags with sensors."""
-        return len(sig.WIND) + (0 if self.sensors.is_ideal else 2 * N_MEAS)
+        return len(sig.WIND) + (0 if self.sensors.is_ideal else N_MEAS + self.layout.n_held)
 
     @property
     def sample_time(self) -> float:
@@ -459,7 +459,7 @@ class ClosedLoop:
             exo = winds
             x0, c0 = self.initial_state()
         else:
-            exo = exogenous_samples(winds, self.sensors)
+            exo = exogenous_samples(winds, self.sensors, self.layout)
             x0, c0 = self.initial_state(exo[0, len(sig.WIND) : len(sig.WIND) + N_MEAS])
         extra = []
         if self.parametric:

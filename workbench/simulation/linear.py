@@ -143,9 +143,9 @@ def read_period(loop) -> int:
 def _hover_inputs(loop, psi: float = 0.0, phase: int = 0):
     ref = np.asarray(hover((0.0, 0.0, 0.0), psi).function()(0.0)).ravel()
     exo = np.zeros(loop.n_exo)
-    if not loop.sensors.is_ideal:  # the read flags of sample ``phase`` (sample 0 reads every group)
-        n = len(exo) - 12
-        exo[n:] = (phase % loop.sensors.every_vector() == 0).astype(float)
+    held = list(loop.layout.held)
+    if held:  # the read flags of sample ``phase`` (sample 0 reads every group)
+        exo[len(exo) - len(held):] = (phase % loop.sensors.every_vector()[held] == 0).astype(float)
     return ref, exo
 
 

@@ -21,7 +21,7 @@ holds; the memory is the loop's bookkeeping and is dropped from results.
 
 The per-sample input ``exo`` of a loop with sensors::
 
-    exo = [wind (2) | bias + noise (12) | updates (12)]
+    exo = [wind (2) | bias + noise (12) | read flags of the held entries (one each)]
 
 (:meth:`SensorModel.bias_vector`, :meth:`SensorModel.noise`, :meth:`SensorModel.updates`):
 the bias and the noise are data, so one built loop serves every sigma and bias (a
@@ -125,8 +125,8 @@ def sense(sensors: SensorModel, layout: LoopLayout, x, noise, updates):
     x : casadi.MX
         The loop state (module docstring).
     noise, updates : casadi.MX
-        This sample's bias plus its row of :meth:`SensorModel.noise`, and its row of
-        :meth:`SensorModel.updates` (12 each).
+        This sample's bias plus its row of :meth:`SensorModel.noise` (12), and the entries
+        ``layout.held`` of its row of :meth:`SensorModel.updates`.
 
     Returns
     -------
@@ -141,7 +141,7 @@ def sense(sensors: SensorModel, layout: LoopLayout, x, noise, updates):
     reading = [fresh[i] for i in range(N_MEAS)]
     for j, i in enumerate(layout.held):
         # flags are exactly 0 or 1, so the blend is exact for finite readings
-        reading[i] = updates[i] * fresh[i] + (1 - updates[i]) * held[j]
+        reading[i] = updates[j] * fresh[i] + (1 - updates[j]) * held[j]
     hist = x[layout.history]
     seen = list(reading)
     memory_next = [ca.vertcat(*(reading[i] for i in layout.held))] if layout.n_held else []
@@ -167,8 +167,9 @@ def initial_memory(sensors: SensorModel, layout: LoopLayout, x0: np.ndarray, noi
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
-def exogenous_samples(winds: np.ndarray, sensors: SensorModel) -> np.ndarray:
-    """The ``exo`` input of every sample, (N, 26): wind, sensor bias plus noise, read flags."""
+def exogenous_samples(winds: np.ndarray, sensors: SensorModel, layout: LoopLayout) -> np.ndarray:
+    """The ``exo`` input of every sample, (N, 14 + n_held): wind, sensor bias plus noise, the
+    read flags of the held entries."""
     N = winds.shape[0]
-    return np.ascontiguousarray(
-        np.hstack([winds, sensors.bias_vector() + sensors.noise(N), sensors.updates(N)]), dtype=float)
+    flags = sensors.updates(N)[:, list(layout.held)]
+    return np.ascontiguousarray(np.hstack([winds, sensors.bias_vector() + sensors.noise(N), flags]), dtype=float)
