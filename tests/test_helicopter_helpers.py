@@ -22,3 +22,17 @@ def test_skew_is_the_cross_product_matrix_of_eq3():
         np.testing.assert_allclose(S @ b, np.cross(a, b), rtol=0, atol=1e-15)
         np.testing.assert_array_equal(S, -S.T)
         np.testing.assert_array_equal(np.diag(S), 0.0)
+
+
+def test_hover_state_defaults_to_heading_north():
+    """HeliModel.hover_state(): hover at the origin, level, heading psi = 0 unless given
+    (the default the linearization's hover trim and the closed loop's initial state use).
+    (Planted: the default psi = 1.0, mutmut's survivor hover_state 1 -> fails.)"""
+    from workbench import signals as sig
+    from workbench.model import HeliModel, load_airframe
+    from tests.conftest import ROOT
+
+    m = HeliModel(load_airframe(ROOT / "models" / "jiang2019.yaml"))
+    x = m.hover_state()
+    assert x[sig.PSI] == 0.0 and np.all(x[: sig.RIGID_STATE_SIZE] == 0.0)
+    assert m.hover_state(0.7)[sig.PSI] == 0.7
