@@ -53,6 +53,8 @@ def test_reference_vector_layout_and_type():
     np.testing.assert_array_equal(ref[sig.REF_YAW], [100.0, 101.0, 102.0])
     assert ref[sig.REFERENCE.index("ref_dx")] == 3.0  # P_d' x is the 4th entry
     np.testing.assert_array_equal(reference_vector(np.arange(15.0), np.zeros(3))[:15], np.arange(15.0))
+    # any shape with the right number of entries: a column of yaw derivatives too
+    np.testing.assert_array_equal(reference_vector(P, [[100], [101], [102]]), ref)
 
 
 def test_extended_state_drops_flapping_and_appends_the_extension():
@@ -75,6 +77,7 @@ def test_is_identically_zero_tolerance_and_every_sample():
     assert _is_identically_zero(1e-13 * x[1], x, samples)
     assert not _is_identically_zero(1e-11 * x[1], x, samples)
     assert not _is_identically_zero(x[0], x, samples)  # zero at the first sample only
+    assert not _is_identically_zero(ca.SX.ones(2, 1), x, samples)  # structurally one, not zero
     assert not _is_identically_zero(ca.vertcat(0 * x[0], x[1]), x, samples)
 
 
