@@ -171,3 +171,24 @@ def test_one_step_holds_sigma_when_limited_and_integrates_when_not(tight):
     assert u[0] == COL_MAX
     assert np.allclose(sn[iS], state[iS] + Ts * GA @ aux[:12], rtol=1e-12, atol=1e-15)
     assert not np.array_equal(sn[iS], state[iS])
+
+
+@pytest.mark.parametrize("stem", ["pp_output_ism", "first_order_output_ism"])
+def test_held_state_of_the_ism_law_by_hand(stem):
+    """IsmLaw.held_state (docs/design.md#anti-windup), worked by hand at a random state: sigma
+    and w keep their values and s_prev takes this sample's s = G e - sigma (second-order law,
+    Eq. 23); the boundary-layer law holds sigma alone; on the first sample sigma starts at G e.
+    (Planted: s_prev = G e + sigma, mutmut's survivor held_state 20 -> fails.)"""
+    import casadi as ca
+
+    law = load_design(ROOT / "designs" / "jiang2019" / f"{stem}.yaml").position.law
+    m, n = law.n_sliding, law.system.n
+    rng = np.random.default_rng(4)
+    state = rng.normal(size=len(law.state_names))
+    e = rng.normal(size=n)
+    G = np.asarray(law.G)
+    for first in (0.0, 1.0):
+        got = np.asarray(ca.evalf(law.held_state(ca.DM(state), ca.DM(e), first, 1e-3))).ravel()
+        sigma = G @ e if first else state[:m]
+        want = [sigma] + ([state[m : 2 * m], G @ e - sigma] if len(law.state_names) == 3 * m else [])
+        np.testing.assert_allclose(got, np.concatenate(want), rtol=1e-14, atol=1e-14)
