@@ -10,8 +10,9 @@ the library is built and one run made before timing, so compile time is excluded
   amplitude limits, quantisation) and sensors with noise on every group, latency 2 and a read
   every 5 samples on position, computation delay 1.
 
-Printed: the median of ``--repeat`` runs of each (SimResult.timing["run"], the rollout
-alone, and the whole ``run`` call), their ratio against the ideal baseline, and the sizes that
+Printed: the median of ``--repeat`` runs of each (the rollout alone: the compiled chunk
+Function over the horizon on prepared inputs, which is what ``SimResult.timing["run"]``
+times; and the whole ``ClosedLoop.run`` call), their ratio against the ideal baseline, and the sizes that
 explain it (SX instructions per sample, loop state, exo input width, C source size). The runs
 of the two loops are interleaved, so that a change of the shared machine's load hits both.
 
@@ -35,6 +36,8 @@ sys.path.insert(0, str(ROOT))
 from workbench.design import load_design
 from workbench.model import load_airframe
 from workbench.simulation import DEFAULT_CHUNK, ClosedLoop, Scenario
+from workbench.simulation.realism import exogenous_samples
+from workbench.simulation.rollout import _chunked, reference_samples
 from workbench.simulation.sensors import SensorChannel, SensorModel
 
 SENSORS = SensorModel(
@@ -84,13 +87,27 @@ def main(argv=None) -> int:
                 sx=loop.step_expanded.n_instructions(), n_state=loop.layout.n_total, n_exo=loop.n_exo,
                 n_ctrl=loop.controller.n_state, c_bytes=comp.source_size, N=sc.n_steps(loop.sample_time),
             )
+        # the rollout alone: the compiled chunk Function over the horizon on prepared inputs
+        # (the same call ClosedLoop.run times as timing["run"], without a run's allocations
+        # and result assembly between the timed calls)
+        inputs = {}
+        for name, (loop, sc) in loops.items():
+            N = sc.n_steps(loop.sample_time)
+            refs = reference_samples(sc.reference, np.arange(N + 1) * loop.sample_time)[:N]
+            winds = np.ascontiguousarray(sc.wind.samples(N, loop.sample_time, sc.seed), dtype=float)
+            exo = winds if loop.sensors.is_ideal else exogenous_samples(winds, loop.sensors, loop.layout)
+            x0, c0 = loop.initial_state(None if loop.sensors.is_ideal else exo[0, 2:14])
+            inputs[name] = (loop.compiled(DEFAULT_CHUNK, cache_dir=tmp).function, x0, c0, refs, exo)
         # interleaved (ideal, realistic, ideal, ...): a change of the machine's load hits both
         for _ in range(args.repeat):
             for name, (loop, sc) in loops.items():
+                f, x0, c0, refs, exo = inputs[name]
                 t0 = time.perf_counter()
-                r = loop.run(sc, backend="compiled", cache_dir=tmp)
+                _chunked(f, DEFAULT_CHUNK, x0, c0, refs, exo)
+                rows[name]["run"].append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                loop.run(sc, backend="compiled", cache_dir=tmp)
                 rows[name]["total"].append(time.perf_counter() - t0)
-                rows[name]["run"].append(r.timing["run"])
         for row in rows.values():
             row["run"], row["total"] = statistics.median(row["run"]), statistics.median(row["total"])
     base = rows["ideal"]
