@@ -144,3 +144,4 @@ def test_singular_gb_message_of_a_long_manifold_is_one_line_with_four_digits():
     msg = str(info.value)
     assert "\n" not in msg
     assert "for G = [[0.1235 0.1235" in msg and "0.12345" not in msg
+    assert msg.endswith("; the ISM of Eq. (21) needs an invertible G B")  # what the user must fix

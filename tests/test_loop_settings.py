@@ -29,3 +29,25 @@ def test_parametric_run_states_the_servo_numbers_it_flew():
     assert act["ped"]["time_constant"] == af.actuator_model().channels[3].time_constant
     nominal = loop.run(sc, backend="python")
     assert nominal.settings["actuators"]["col"]["time_constant"] == 0.03
+
+
+def test_rotor_input_is_the_servo_position_or_the_quantised_command():
+    """ClosedLoop.rotor_input (the divergence reason's thrust): with servos the rotor gets the
+    servo positions of the loop state, whatever the command; without them the command,
+    quantised where the channel has a step (here none: the paper airframe), so the command
+    itself. Source: the actuator chain of workbench/model/actuators.py (a mutation run found
+    no test reaching this function)."""
+    import numpy as np
+
+    af = wb.load_airframe(ROOT / "models" / "jiang2019_servos.yaml")
+    d = wb.load_design(ROOT / "designs" / "jiang2019" / "pp.yaml", airframe=af)
+    loop = ClosedLoop.for_scenario(d, Scenario(duration=0.01))
+    x, _ = loop.initial_state()
+    names = loop.plant.state_names + loop.actuators.state_names
+    pos = [names.index(f"servo_{c}") for c in ("col", "lon", "lat", "ped")]
+    x[pos] = [0.11, -0.12, 0.13, -0.14]
+    np.testing.assert_array_equal(loop.rotor_input(x, np.array([0.3, 0.3, 0.3, 0.3])), [0.11, -0.12, 0.13, -0.14])
+    paper = wb.load_design(ROOT / "designs" / "jiang2019" / "pp.yaml")
+    ideal = ClosedLoop.for_scenario(paper, Scenario(duration=0.01))
+    xi, _ = ideal.initial_state()
+    np.testing.assert_array_equal(ideal.rotor_input(xi, np.array([0.01, 0.02, -0.03, 0.04])), [0.01, 0.02, -0.03, 0.04])

@@ -62,8 +62,8 @@ _Expr = Any  # a CasADi SX, MX or DM expression
 
 
 def _column(value: Any, n: int, what: str) -> _Expr:
-    """``value`` as an n x 1 CasADi expression (SX and MX kept, anything else as DM)."""
-    if not isinstance(value, (ca.SX, ca.MX)):
+    """``value`` as an n x 1 CasADi expression (SX, MX and DM kept, anything else as DM)."""
+    if not isinstance(value, (ca.SX, ca.MX, ca.DM)):
         value = ca.DM(np.asarray(value, dtype=float).reshape(-1, 1) if np.ndim(value) else value)
     if value.shape == (1, n):
         value = value.T

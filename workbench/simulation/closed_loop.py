@@ -199,7 +199,8 @@ class ClosedLoop:
         """What reaches the rotor (4) at loop state ``x`` (physical part) when ``command`` is applied."""
         n = self.nx
         z = np.asarray(x[n : n + self.actuators.n_state], dtype=float)
-        return np.asarray(ca.evalf(self.actuators.output(ca.DM(z), self.actuators.quantize(ca.DM(command))))).ravel()
+        q = self.actuators.quantize(np.asarray(command, dtype=float))  # numbers in, a DM out
+        return np.asarray(ca.evalf(self.actuators.output(z, q))).ravel()
 
     # ------------------------------------------------------------------ Functions
     @cached_property
