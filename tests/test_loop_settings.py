@@ -51,3 +51,21 @@ def test_rotor_input_is_the_servo_position_or_the_quantised_command():
     ideal = ClosedLoop.for_scenario(paper, Scenario(duration=0.01))
     xi, _ = ideal.initial_state()
     np.testing.assert_array_equal(ideal.rotor_input(xi, np.array([0.01, 0.02, -0.03, 0.04])), [0.01, 0.02, -0.03, 0.04])
+
+
+def test_compiled_rollouts_are_kept_per_horizon_backend_and_cache(tmp_path):
+    """ClosedLoop.compiled memoises one library per (chunk, expand, cache directory): another
+    chunk is another Function, the MX rollout another library, another cache directory gets
+    its own copy. (Mutation survivors: the memo key dropped or blurred returned the first
+    library for every call.)"""
+    d = wb.load_design(ROOT / "designs" / "jiang2019" / "pp.yaml")
+    loop = ClosedLoop.for_scenario(d, Scenario(duration=0.01))
+    a = loop.compiled(5, cache_dir=tmp_path / "a")
+    assert loop.compiled(5, cache_dir=tmp_path / "a") is a
+    b = loop.compiled(7, cache_dir=tmp_path / "a")
+    assert b.function.size2_out(0) == 7 and a.function.size2_out(0) == 5
+    c = loop.compiled(5, cache_dir=tmp_path / "b")
+    assert c is not a
+    assert c.library.resolve().parent == (tmp_path / "b").resolve()
+    mx = loop.compiled(5, expand=False, cache_dir=tmp_path / "a")
+    assert mx is not a and mx.key != a.key
