@@ -69,3 +69,21 @@ def test_compiled_rollouts_are_kept_per_horizon_backend_and_cache(tmp_path):
     assert c.library.resolve().parent == (tmp_path / "b").resolve()
     mx = loop.compiled(5, expand=False, cache_dir=tmp_path / "a")
     assert mx is not a and mx.key != a.key
+
+
+def test_rollout_functions_are_kept_per_horizon_and_backend_and_checked():
+    """ClosedLoop.rollout: n_steps >= 1 (a ConfigError naming it otherwise), one Function per
+    (n_steps, expand): 1 and 3 samples are different Functions, the MX one another
+    (mutation survivors of its argument check and memo key)."""
+    import pytest
+
+    from workbench.errors import ConfigError
+
+    d = wb.load_design(ROOT / "designs" / "jiang2019" / "pp.yaml")
+    loop = ClosedLoop.for_scenario(d, Scenario(duration=0.01))
+    one, three = loop.rollout(1), loop.rollout(3)
+    assert one.size2_out(0) == 1 and three.size2_out(0) == 3 and loop.rollout(3) is three
+    mx = loop.rollout(3, expand=False)
+    assert mx is not three and mx.name().endswith("_mx")
+    with pytest.raises(ConfigError, match=r"^n_steps: "):
+        loop.rollout(0)
