@@ -87,3 +87,31 @@ def test_rollout_functions_are_kept_per_horizon_and_backend_and_checked():
     assert mx is not three and mx.name().endswith("_mx")
     with pytest.raises(ConfigError, match=r"^n_steps: "):
         loop.rollout(0)
+
+
+def test_a_scenario_differing_in_any_one_plant_setting_is_refused():
+    """ClosedLoop.matches / run: each of flapping, substeps, divergence bound, sensors and
+    uncertainty alone makes another loop; run refuses it with the whole message, and a bad
+    backend is named (mutation survivors: `and` -> `or` in matches, the messages)."""
+    import dataclasses
+
+    import pytest
+
+    from workbench.errors import SimulationError
+    from workbench.simulation.sensors import SensorChannel, SensorModel
+
+    d = wb.load_design(ROOT / "designs" / "jiang2019" / "pp.yaml")
+    base = Scenario(duration=0.01)
+    loop = ClosedLoop.for_scenario(d, base)
+    assert loop.matches(base)
+    others = [dataclasses.replace(base, flapping=False), dataclasses.replace(base, substeps=2),
+              dataclasses.replace(base, divergence_bound=50.0),
+              dataclasses.replace(base, sensors=SensorModel(position=SensorChannel(latency=1))),
+              dataclasses.replace(base, uncertainty="none")]
+    for sc in others:
+        assert not loop.matches(sc)
+        with pytest.raises(SimulationError, match=r"^the scenario's plant settings \(flapping, substeps, divergence "
+                           r"bound, uncertainty, sensors\) differ from this closed loop's; build a new ClosedLoop$"):
+            loop.run(sc)
+    with pytest.raises(SimulationError, match=r"^backend: expected one of compiled, vm, python, found 'gpu'$"):
+        loop.run(base, backend="gpu")
