@@ -157,8 +157,8 @@ def periodic_spectral_radius(loop, lin: LoopLinearization, psi: float = 0.0) -> 
     P = read_period(loop)
     if P == 1:
         return lin.spectral_radius
-    full = linearize_loop(loop, psi)
-    keep = [full.state_names.index(n) for n in lin.state_names]
+    names = _state_names(loop)
+    keep = [names.index(n) for n in lin.state_names]
     x_star, c_star = hover_fixed_point(loop, psi)
     jac = _jacobian_function(loop)
     extra_val = [loop.plant_parameters] if loop.parametric else []
@@ -177,6 +177,12 @@ def periodic_spectral_radius(loop, lin: LoopLinearization, psi: float = 0.0) -> 
     op = spla.LinearOperator((n, n), matvec=monodromy, dtype=float)
     vals = spla.eigs(op, k=min(6, n - 2), which="LM", return_eigenvectors=False, tol=1e-10)
     return float(np.max(np.abs(vals)) ** (1.0 / P))
+
+
+def _state_names(loop) -> tuple[str, ...]:
+    """Names of the linearised state: the loop's (plant, servos, memory), then the controller's."""
+    return (tuple(loop.plant.state_names) + tuple(loop.actuators.state_names) + loop.layout.memory_names()
+            + tuple(loop.controller.state_names))
 
 
 def _jacobian_function(loop) -> ca.Function:
@@ -237,7 +243,7 @@ def linearize_loop(loop, psi: float = 0.0) -> LoopLinearization:
     # the command the loop applies at the fixed point is the operating point of a
     a_star = np.asarray(ca.Function("cmd", [x, c, r, w, a, *extra], [bo[2]])(x_star, c_star, ref, exo, np.zeros(a.numel()), *extra_val)).ravel()
     A, B, C, D, _ = (np.asarray(m) for m in lin(x_star, c_star, ref, exo, a_star, *extra_val))
-    names = tuple(loop.plant.state_names) + tuple(loop.actuators.state_names) + loop.layout.memory_names() + tuple(loop.controller.state_names)
+    names = _state_names(loop)
     return LoopLinearization(
         jacobian=J, A=A, B=B, C=C, D=D, state_names=names, sample_time=loop.sample_time,
         point=np.concatenate([x_star, c_star]),
