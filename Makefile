@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-fast install clean mutation
+.PHONY: demo test test-slow test-all install clean mutation
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -23,11 +23,17 @@ demo: $(STAMP)
 	$(BIN)/workbench compare designs/jiang2019/study.yaml designs/jiang2019/study_realistic.yaml \
 		-o reports/jiang2019 -o reports/jiang2019_realistic --side-by-side reports
 
+# The tests that fit the 5-minute budget on 2 cores; the slow ones (marked `slow`: the 30 s
+# paper scenario per design in software in the loop, sanitizers, valgrind, ...) run in CI
+# after them (.ci/run) or here with `make test-slow`.
 test: $(STAMP)
-	$(BIN)/python -m pytest -n 2 -q
-
-test-fast: $(STAMP)
 	$(BIN)/python -m pytest -n 2 -q -m "not slow"
+
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -n 2 -q -m slow
+
+test-all: $(STAMP)
+	$(BIN)/python -m pytest -n 2 -q
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .hypothesis

@@ -98,8 +98,28 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
     from .codegen import build_c, generate_c
     from .design.build import load_design
 
-    design = load_design(args.design)
-    result = generate_c(design, args.output, name=args.name)
+    scenario, window, label = None, None, None
+    if args.study is not None:
+        from .study import load_study
+
+        study = load_study(args.study)
+        design = load_design(args.design, airframe=study.airframe)
+        scenario, window, label = study.scenario, study.window_start, f"the study {study.name}"
+    else:
+        design = load_design(args.design)
+    if args.precision == "single" and scenario is None:
+        from .simulation import Scenario
+
+        scenario, label = Scenario(), "the paper scenario (Sec. 4: Eq. (39) figure-8, wind, Eq. (37) uncertainty, 30 s)"
+    result = generate_c(design, args.output, name=args.name, precision=args.precision)
+    if args.precision == "single":
+        from .codegen.emit import attach_precision
+        from .codegen.precision import measure_precision
+
+        report = measure_precision(design, scenario, window_start=window, label=label,
+                                   closed_loop=not args.replay_only)
+        result = attach_precision(result, report)
+        print(report.to_text())
     for role, path in sorted(result.files.items()):
         print(f"{role:14s} {path}")
     if args.build:
@@ -199,6 +219,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="output directory")
     p.add_argument("--name", help="C symbol prefix (default: the design's name)")
     p.add_argument("--build", action="store_true", help="also compile the shared library (gcc)")
+    p.add_argument("--precision", choices=("double", "single"), default="double",
+                   help="C type of every real (default double); single: float throughout, for a single-precision "
+                        "FPU (Cortex-M4F); its error against the double controller is measured and stated in README.md")
+    p.add_argument("--study", type=Path, metavar="STUDY", help="study YAML: its airframe, and the scenario the single "
+                   "precision error is measured in (default: the paper scenario)")
+    p.add_argument("--replay-only", action="store_true", help="single: measure on replayed inputs only, without the "
+                   "closed-loop (software in the loop) run")
     p.set_defaults(func=_cmd_codegen)
 
     p = sub.add_parser("montecarlo", help="robustness campaign over uncertainty, wind and airframe (exit 0 done, "

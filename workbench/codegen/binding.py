@@ -17,6 +17,15 @@ from .build import read_manifest
 __all__ = ["CStep", "CStepFunction", "CompiledController", "load_c"]
 
 _D = ctypes.c_double
+#: The C real type of a generated library (its manifest's ``real``) in ctypes and NumPy.
+_REAL = {"double": (ctypes.c_double, np.float64), "float": (ctypes.c_float, np.float32)}
+
+
+def _real(desc: dict[str, Any]):
+    real = desc.get("real", "double")
+    if real not in _REAL:
+        raise CodegenError(f"expected the manifest's real type 'double' or 'float', found {real!r}")
+    return _REAL[real]
 
 
 class CStep(NamedTuple):
@@ -77,6 +86,7 @@ def _structs(desc: dict[str, Any]):
     def struct(name, fields):
         return type(name, (ctypes.Structure,), {"_fields_": fields})
 
+    _D, _ = _real(desc)
     state = struct(f"{desc['name']}_state", [("x", _D * desc["n_state"])])
     meas = struct(f"{desc['name']}_meas", [(f["name"], _D * f["size"]) for f in desc["meas_fields"]])
     ref_fields = []
@@ -136,20 +146,24 @@ class CompiledController:
     def step(self, state, meas, ref) -> CStep:
         """One ``<name>_step`` on copies of the inputs (the caller's arrays are not touched).
 
-        The structs are plain arrays of doubles (their sizes are checked when loading), so
-        contiguous float64 arrays are passed as they are.
+        The structs are plain arrays of the library's real type (their sizes are checked
+        when loading), so contiguous arrays of it are passed as they are: a single-precision
+        library gets its inputs rounded to float (as a caller in C would pass them) and its
+        outputs are widened exactly to float64.
         """
         d = self.description
-        x = np.array(state, dtype=np.float64).reshape(-1)
-        m = np.ascontiguousarray(meas, dtype=np.float64).reshape(-1)
-        r = np.ascontiguousarray(ref, dtype=np.float64).reshape(-1)
+        _, dt = _real(d)
+        x = np.array(state, dtype=dt).reshape(-1)
+        m = np.ascontiguousarray(meas, dtype=dt).reshape(-1)
+        r = np.ascontiguousarray(ref, dtype=dt).reshape(-1)
         for label, v, n in (("state", x, d["n_state"]), ("meas", m, d["n_meas"]), ("ref", r, d["n_ref"])):
             if v.size != n:
                 raise ValueError(f"{label} must have length {n}, got {v.size}")
         nu = d["n_u"]
-        o = np.full(nu + d["n_aux"], np.nan)
+        o = np.full(nu + d["n_aux"], np.nan, dtype=dt)
         status = int(self._step(x.ctypes.data, m.ctypes.data, r.ctypes.data, o.ctypes.data))
-        return CStep(u_c=o[:nu].copy(), state_next=x, aux=o[nu:].copy(), status=status)
+        o = o.astype(np.float64)
+        return CStep(u_c=o[:nu].copy(), state_next=x.astype(np.float64), aux=o[nu:].copy(), status=status)
 
 
 def load_c(library: str | PathLike[str]) -> CompiledController:
@@ -175,9 +189,10 @@ def load_c(library: str | PathLike[str]) -> CompiledController:
     init.argtypes = [ctypes.POINTER(state_t)]
     init.restype = ctypes.c_int
     step = getattr(lib, f"{name}_step")
-    step.argtypes = [ctypes.c_void_p] * 4  # addresses of contiguous float64 arrays (see step)
+    step.argtypes = [ctypes.c_void_p] * 4  # addresses of contiguous arrays of the real type (see step)
     step.restype = ctypes.c_int
     for t, n in zip(types, (desc["n_state"], desc["n_meas"], desc["n_ref"], desc["n_u"] + desc["n_aux"]), strict=True):
-        if ctypes.sizeof(t) != 8 * n:
-            raise CodegenError(f"{t.__name__} has {ctypes.sizeof(t)} bytes, expected {8 * n}")
+        size = ctypes.sizeof(_real(desc)[0])
+        if ctypes.sizeof(t) != size * n:
+            raise CodegenError(f"{t.__name__} has {ctypes.sizeof(t)} bytes, expected {size * n}")
     return CompiledController(name=name, library=lib_path, description=desc, _lib=lib, _types=types)

@@ -10,16 +10,17 @@ from pathlib import Path
 
 from ..errors import CodegenError
 from ..simulation.build_cache import default_compiler
+from .emit import STRICT_FLAGS
 
 __all__ = ["CFLAGS", "LAW_CFLAGS", "build_c", "read_manifest"]
 
-#: Flags of every C file: ISO C99, every warning an error, position independent. No FMA
-#: contraction (already the default of gcc in ISO mode; explicit for other targets), so the
-#: C rounds exactly as the CasADi Function does.
-CFLAGS: tuple[str, ...] = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-ffp-contract=off", "-fPIC")
-#: Added for the CasADi-generated file only: CasADi keeps the uniform signature
-#: ``(arg, res, iw, w, mem)`` and leaves ``iw``, ``w`` and ``mem`` unused.
-LAW_CFLAGS: tuple[str, ...] = ("-Wno-unused-parameter",)
+#: Flags of every C file: ISO C99, the strict warnings of :data:`~workbench.codegen.emit.STRICT_FLAGS`
+#: as errors, position independent. No FMA contraction (already the default of gcc in ISO
+#: mode; explicit for other targets), so the C rounds exactly as the CasADi Function does.
+CFLAGS: tuple[str, ...] = (*STRICT_FLAGS, "-O2", "-ffp-contract=off", "-fPIC")
+#: Added for the CasADi-generated file only: none since :mod:`workbench.codegen.law` cleans it
+#: (kept so that callers passing it keep working).
+LAW_CFLAGS: tuple[str, ...] = ()
 
 
 def read_manifest(out_dir: str | PathLike[str]) -> dict:
@@ -54,8 +55,8 @@ def build_c(
 ) -> Path:
     """Compile the generated library in ``out_dir`` into ``out_dir/lib<name>.so``.
 
-    ``gcc -std=c99 -pedantic -Wall -Wextra -Werror -O2 -ffp-contract=off -fPIC`` per file
-    (plus ``-Wno-unused-parameter`` for the CasADi-generated file only), then ``-shared``.
+    ``gcc`` with :data:`CFLAGS` (ISO C99, strict warnings as errors, ``-O2
+    -ffp-contract=off -fPIC``) per file, then ``-shared``.
 
     Parameters
     ----------

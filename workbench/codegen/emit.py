@@ -43,6 +43,7 @@ from ..design.controller import (
 )
 from ..errors import CodegenError
 from ..model.linearization import REF_SIZE
+from .law import check_clean, clean_law, clean_law_header
 
 __all__ = [
     "MEAS_FIELDS",
@@ -50,7 +51,10 @@ __all__ = [
     "STATUS_BAD_ARGUMENT",
     "STATUS_CODES",
     "STATUS_NONFINITE",
+    "PRECISIONS",
+    "STRICT_FLAGS",
     "CodegenResult",
+    "attach_precision",
     "describe",
     "generate_c",
 ]
@@ -82,6 +86,12 @@ REF_FIELDS: tuple[tuple[str, tuple[int, ...], str], ...] = (
 )
 
 _TEMPLATES = Path(__file__).with_name("templates")
+
+#: Warnings every generated file compiles clean under (gcc and clang), as errors.
+STRICT_FLAGS: tuple[str, ...] = (
+    "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Wmissing-prototypes",
+    "-Wstrict-prototypes", "-Wshadow", "-Werror",
+)
 
 
 @dataclass(frozen=True)
@@ -149,6 +159,28 @@ def _c_double(value: float) -> str:
     return text if any(c in text for c in ".eE") else text + ".0"
 
 
+def _c_real(value: float, precision: str) -> str:
+    """A C literal of the library's real type: :func:`_c_double`, or the shortest ``float``
+    literal that round-trips to the float nearest ``value`` (with the ``f`` suffix)."""
+    if precision == "double":
+        return _c_double(value)
+    v = float(value)
+    if not np.isfinite(np.float32(v)):
+        raise CodegenError(f"expected a number finite in single precision to bake into the C code, got {v!r}")
+    text = str(np.float32(v))  # NumPy's shortest repr that round-trips in float
+    return (text if any(c in text for c in ".eE") else text + ".0") + "f"
+
+
+#: The precisions of :func:`generate_c`: the C type of every real of the library.
+PRECISIONS: Mapping[str, str] = {"double": "double", "single": "float"}
+
+
+def _check_precision(precision: str) -> str:
+    if precision not in PRECISIONS:
+        raise CodegenError(f"expected precision 'double' or 'single', got {precision!r}")
+    return precision
+
+
 def _sha256_file(path: str | None) -> str | None:
     if path is None:
         return None
@@ -193,7 +225,7 @@ def _check_layout(step: ca.Function, controller) -> None:
 
 
 # ----------------------------------------------------------------------------- description
-def describe(design, *, name: str | None = None) -> dict[str, Any]:
+def describe(design, *, name: str | None = None, precision: str = "double") -> dict[str, Any]:
     """The one description of a design that every template is rendered from.
 
     Plain data (strings, numbers, lists, dicts), so it is also written as ``<name>.json``.
@@ -209,8 +241,14 @@ def describe(design, *, name: str | None = None) -> dict[str, Any]:
         A design from :func:`workbench.design.load_design`.
     name : str, optional
         The C prefix; the design's name by default.
+    precision : {"double", "single"}
+        The C type of every real: ``double``, or ``float`` throughout (the law, the API's
+        structs, literals and math functions) for an FPU without double precision.
     """
     name = _check_name(design.name if name is None else name)
+    precision = _check_precision(precision)
+    real = PRECISIONS[precision]
+    single = precision == "single"
     ctrl = design.controller
     af = design.airframe
     NAME = name.upper()
@@ -231,7 +269,11 @@ def describe(design, *, name: str | None = None) -> dict[str, Any]:
         "law_function": law,
         "step_function": ctrl.step.name(),
         "sample_time": float(design.sample_time),
-        "sample_time_c": _c_double(design.sample_time),
+        "sample_time_c": _c_double(design.sample_time),  # a double macro in either precision (the example's clock)
+        "precision": precision,
+        "real": real,
+        "real_suffix": "f" if single else "",
+        "math": {f: f + ("f" if single else "") for f in ("cos", "fabs")},
         "airframe": {
             "name": af.name,
             "content_hash": af.content_hash(),
@@ -241,10 +283,10 @@ def describe(design, *, name: str | None = None) -> dict[str, Any]:
             "gravity": float(af.gravity),
         },
         "thrust_min": minimum_thrust(af),
-        "thrust_min_c": _c_double(minimum_thrust(af)),
+        "thrust_min_c": _c_real(minimum_thrust(af), precision),
         "thrust_min_fraction": T_MIN_FRACTION,
         "cos_min": COS_MIN,
-        "cos_min_c": _c_double(COS_MIN),
+        "cos_min_c": _c_real(COS_MIN, precision),
         "meas_index_phi": sig.PHI,  # the attitude guard reads phi and theta
         "meas_index_theta": sig.THETA_ANGLE,
         "status": dict(STATUS_CODES),
@@ -257,13 +299,14 @@ def describe(design, *, name: str | None = None) -> dict[str, Any]:
         "state_names": list(ctrl.state_names),
         "state_macros": _macros(f"{NAME}_STATE_", ctrl.state_names, "state"),
         "initial_state": [float(v) for v in x0],
-        "initial_state_c": [_c_double(v) for v in x0],
+        "initial_state_c": [_c_real(v, precision) for v in x0],
         "aux_names": list(ctrl.aux_names),
         "aux_macros": _macros(f"{NAME}_AUX_", ctrl.aux_names, "aux"),
         "u_names": list(sig.COMMAND.names),
         "u_macros": _macros(f"{NAME}_U_", sig.COMMAND.names, "command"),
         "meas_fields": [{"name": n, "size": k, "doc": d} for n, k, d in MEAS_FIELDS],
         "ref_fields": [{"name": n, "shape": list(s), "size": int(np.prod(s)), "doc": d} for n, s, d in REF_FIELDS],
+        "precision_error": None,  # single: set by attach_precision (the measured error)
         "actuator_limits": None if ctrl.actuator_lower is None else {
             "lower": [float(v) for v in ctrl.actuator_lower],
             "upper": [float(v) for v in ctrl.actuator_upper],
@@ -289,11 +332,10 @@ def describe(design, *, name: str | None = None) -> dict[str, Any]:
         },
         "libraries": {"static": f"lib{name}.a", "shared": f"lib{name}.so", "example": f"{name}_example"},
         "flags": {
-            "std": ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror"],
+            # every file, the CasADi-generated law included (workbench.codegen.law cleans it)
+            "std": list(STRICT_FLAGS),
             "optimize": ["-O2", "-ffp-contract=off"],
-            # CasADi's generated functions keep the uniform signature (arg, res, iw, w, mem)
-            # and do not use iw, w or mem when the law needs no work vectors; that file only.
-            "law_extra": ["-Wno-unused-parameter"],
+            "law_extra": [],
         },
     }
 
@@ -337,8 +379,35 @@ def _example_rows(desc: Mapping[str, Any], n: int = 50) -> str:
     return "\n".join(lines) + "\n"
 
 
+def attach_precision(result: CodegenResult, report) -> CodegenResult:
+    """State a measured single-precision error in the generated README and manifest.
+
+    ``report`` is a :class:`workbench.codegen.precision.PrecisionReport` of this design;
+    ``README.md`` and ``<name>.json`` are rendered again with it (``precision_error``),
+    the C files are not touched.
+
+    Raises
+    ------
+    CodegenError
+        The library is not single precision, or a file cannot be written.
+    """
+    desc = dict(result.description)
+    if desc.get("precision") != "single":
+        raise CodegenError(f"expected a single-precision library to state a precision error, got {desc.get('precision')!r}")
+    desc["precision_error"] = report.to_dict()
+    env = _environment()
+    try:
+        result.files["readme"].write_text(env.get_template(_RENDERED["readme"]).render(d=desc), encoding="utf-8")
+        result.files["manifest"].write_text(json.dumps(desc, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise CodegenError(f"cannot write the generated files into {result.out_dir}: {exc}") from exc
+    return CodegenResult(name=result.name, out_dir=result.out_dir, files=result.files, description=desc)
+
+
 # ----------------------------------------------------------------------------- entry point
-def generate_c(design, out_dir: str | PathLike[str], *, name: str | None = None) -> CodegenResult:
+def generate_c(
+    design, out_dir: str | PathLike[str], *, name: str | None = None, precision: str = "double"
+) -> CodegenResult:
     """Write the C99 library of ``design`` into ``out_dir``.
 
     The math is ``design.controller.step`` through :class:`casadi.CodeGenerator`; the API,
@@ -355,6 +424,11 @@ def generate_c(design, out_dir: str | PathLike[str], *, name: str | None = None)
         Created if missing; the files listed in :attr:`CodegenResult.files` are overwritten.
     name : str, optional
         C prefix of every symbol; the design's name by default.
+    precision : {"double", "single"}
+        ``"single"``: ``float`` throughout (:func:`describe`); the law is the same CasADi
+        Function, generated with ``casadi_real`` = ``float`` and rewritten by
+        :func:`workbench.codegen.law.clean_law`. Its error against the double controller is
+        measured by :func:`workbench.codegen.precision.measure_precision`.
 
     Returns
     -------
@@ -366,7 +440,7 @@ def generate_c(design, out_dir: str | PathLike[str], *, name: str | None = None)
         The prefix is not an identifier, the Function has an unexpected layout, or a file
         cannot be written.
     """
-    desc = describe(design, name=name)
+    desc = describe(design, name=name, precision=precision)
     step = design.controller.step
     _check_layout(step, design.controller)
     law = _law_function(step, desc["law_function"])
@@ -395,7 +469,7 @@ def generate_c(design, out_dir: str | PathLike[str], *, name: str | None = None)
 
     try:
         # CasADi: <law>.c and <law>.h; every internal symbol behind the <law>_ prefix.
-        opts = {"with_header": True, "prefix": desc["law_function"], "verbose": False}
+        opts = {"with_header": True, "prefix": desc["law_function"], "verbose": False, "casadi_real": desc["real"]}
         cg = ca.CodeGenerator(desc["files"]["law_source"], opts)
         cg.add(law)
         cg.generate(str(out) + "/")
@@ -404,6 +478,17 @@ def generate_c(design, out_dir: str | PathLike[str], *, name: str | None = None)
     for role in ("law_source", "law_header"):
         if not files[role].is_file():
             raise CodegenError(f"CasADi did not write the expected {files[role]}")
+    try:  # strict-clean (and single-precision) C of the same algorithm: workbench.codegen.law
+        single = precision == "single"
+        source = clean_law(files["law_source"].read_text(encoding="utf-8"), single=single, law_name=desc["law_function"])
+        left = check_clean(source, single=single)
+        if left:
+            raise CodegenError(f"the CasADi-generated law has constructs the workbench cannot clean: {left[:3]}")
+        files["law_source"].write_text(source, encoding="utf-8")
+        header = files["law_header"].read_text(encoding="utf-8")
+        files["law_header"].write_text(clean_law_header(header, desc["law_function"]), encoding="utf-8")
+    except OSError as exc:
+        raise CodegenError(f"cannot write the generated files into {out}: {exc}") from exc
     desc["law_sha256"] = hashlib.sha256(files["law_source"].read_bytes()).hexdigest()
 
     env = _environment()
