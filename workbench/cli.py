@@ -127,6 +127,32 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_pil(args: argparse.Namespace) -> int:
+    """Exit 0 the target's outputs equal the host controller's, 1 they differ (report written),
+    2 bad input or a tool missing or failing (one line on stderr)."""
+    import dataclasses
+    import json
+
+    from .codegen.pil import run_pil
+    from .design.build import load_design
+    from .study import load_study
+
+    study = load_study(args.study)
+    design = load_design(args.design, airframe=study.airframe)
+    scenario = study.scenario
+    if args.samples is not None:
+        available = scenario.n_steps(design.sample_time)
+        if not 1 <= args.samples <= available:
+            raise ConfigError(f"--samples: expected 1 to {available} (the study's samples), found {args.samples}")
+        scenario = dataclasses.replace(scenario, duration=args.samples * design.sample_time)
+    out = args.output if args.output is not None else Path(f"pil_{design.name}")
+    report = run_pil(design, scenario, out, precision=args.precision, n_samples=args.samples)
+    print(json.dumps(report.to_dict(), indent=2, sort_keys=True) if args.json else report.to_text())
+    if not args.json:
+        print(f"\nreport: {out / 'pil_report.md'}")
+    return 0 if report.equal else 1
+
+
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     """Exit 0 done, 1 runs could not be made (failed rows, named worker and cause; a
     resume runs them), 2 bad input (nothing written), 130 Ctrl-C (rows kept, resumable)."""
@@ -227,6 +253,18 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--replay-only", action="store_true", help="single: measure on replayed inputs only, without the "
                    "closed-loop (software in the loop) run")
     p.set_defaults(func=_cmd_codegen)
+
+    p = sub.add_parser("pil", help="processor in the loop: the generated C on an emulated Cortex-M4F (QEMU mps2-an386) "
+                       "against the host controller on a study run's inputs (exit 0 equal, 1 not equal, 2 bad input)")
+    p.add_argument("design", type=Path, help="design YAML file")
+    p.add_argument("--study", type=Path, required=True, metavar="STUDY", help="study YAML: its airframe, and the "
+                   "scenario whose controller inputs are replayed")
+    p.add_argument("--precision", choices=("double", "single"), default="double",
+                   help="C type of the library (default double); single is judged on the bound it states")
+    p.add_argument("-o", "--output", type=Path, metavar="DIR", help="output directory (default pil_<design>)")
+    p.add_argument("--samples", type=int, metavar="N", help="the first N samples of the study's run (default: all)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.set_defaults(func=_cmd_pil)
 
     p = sub.add_parser("montecarlo", help="robustness campaign over uncertainty, wind and airframe (exit 0 done, "
                        "1 runs could not be made on a worker: run again to resume, 2 bad input, 130 interrupted)")
