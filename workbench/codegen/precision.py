@@ -9,6 +9,12 @@ not estimated, in the study the design was judged in:
   (:func:`workbench.codegen.vectors.record_vectors`), fed to the compiled single library
   from its initial state; ``max |du|`` per command against the CasADi Function in double on
   the same inputs. This isolates the arithmetic: both see the same measurements.
+* **input rounding alone**: the double Function replayed on the same inputs rounded to
+  float (what the single library receives), ``max |du|`` against the double replay. When
+  this is of the order of the replay's error, the error is the law's sensitivity to a
+  float-sized change of its inputs (a sliding-mode law switches on the sign of its sliding
+  variable), not rounding accumulated in the law's arithmetic or in its integral states,
+  and carrying those in double would not remove it.
 * **closed loop** (software in the loop): the simulator's loop run with the compiled single
   library as its controller (:class:`SilController`, one C call per sample), against the
   same loop with the CasADi Function; ``max |du|`` per command along the two runs, and the
@@ -106,6 +112,8 @@ class PrecisionReport:
         Max |u_single - u_double| per command on the replayed inputs, rad.
     replay_status_mismatches : int
         Samples where the two status codes differ on the replay.
+    input_rounding_max_du : ndarray (4,) or None
+        Max |du| of the double Function on the inputs rounded to float (module docstring).
     closed_loop_max_du : ndarray (4,) or None
         The same along the software-in-the-loop run (None when not run).
     rms_double, rms_single : float or None
@@ -121,6 +129,7 @@ class PrecisionReport:
     n_samples: int
     replay_max_du: np.ndarray
     replay_status_mismatches: int
+    input_rounding_max_du: np.ndarray | None = None
     closed_loop_max_du: np.ndarray | None = None
     rms_double: float | None = None
     rms_single: float | None = None
@@ -144,6 +153,7 @@ class PrecisionReport:
         return {
             "design": self.design, "scenario": self.scenario, "n_samples": self.n_samples,
             "replay_max_du": per(self.replay_max_du), "replay_status_mismatches": self.replay_status_mismatches,
+            "input_rounding_max_du": per(self.input_rounding_max_du),
             "closed_loop_max_du": per(self.closed_loop_max_du),
             "rms_double": self.rms_double, "rms_single": self.rms_single, "delta_rms": self.delta_rms,
             "diverged_double": self.diverged_double, "diverged_single": self.diverged_single,
@@ -154,6 +164,9 @@ class PrecisionReport:
         names = sig.COMMAND.names
         lines = [f"single vs double precision: {self.design}, {self.scenario}, {self.n_samples} samples"]
         lines.append("  replay max |du| (rad): " + ", ".join(f"{n} {v:.3g}" for n, v in zip(names, self.replay_max_du)))
+        if self.input_rounding_max_du is not None:
+            lines.append("  double law on float-rounded inputs, max |du| (rad): "
+                         + ", ".join(f"{n} {v:.3g}" for n, v in zip(names, self.input_rounding_max_du)))
         if self.closed_loop_max_du is not None:
             lines.append("  closed-loop max |du| (rad): "
                          + ", ".join(f"{n} {v:.3g}" for n, v in zip(names, self.closed_loop_max_du)))
@@ -212,7 +225,7 @@ def measure_precision(
     from .binding import load_c
     from .build import build_c
     from .emit import generate_c
-    from .vectors import record_vectors
+    from .vectors import record_vectors, replay
 
     tmp = None
     if single_library is None:
@@ -226,6 +239,10 @@ def measure_precision(
         u_c, _, s_c = replay_c(single_library, vec.meas, vec.ref)
         replay_du = _max_du(u_c, vec.u)
         mismatches = int(np.sum(s_c != vec.status))
+        ctrl = design.controller
+        u_r, _, _ = replay(ctrl.step, ctrl.initial_state(), vec.meas.astype(np.float32).astype(float),
+                           vec.ref.astype(np.float32).astype(float))
+        rounding_du = _max_du(u_r, vec.u)
         cl_du = rms_d = rms_s = None
         div_d = div_s = False
         if closed_loop:
@@ -247,7 +264,8 @@ def measure_precision(
         bound = np.array([_round_up(BOUND_FACTOR * float(v)) for v in worst])
         return PrecisionReport(
             design=design.name, scenario=label or "the study's scenario", n_samples=vec.n_samples,
-            replay_max_du=replay_du, replay_status_mismatches=mismatches, closed_loop_max_du=cl_du,
+            replay_max_du=replay_du, replay_status_mismatches=mismatches, input_rounding_max_du=rounding_du,
+            closed_loop_max_du=cl_du,
             rms_double=rms_d, rms_single=rms_s, diverged_double=div_d, diverged_single=div_s, bound=bound,
         )
     finally:
