@@ -30,6 +30,7 @@ from workbench.codegen import generate_c
 from workbench.codegen.cross import APT_INSTALL, cross_build, stack_bound
 from workbench.codegen.harness import INPUT, OUTPUT, analyse_ticks, instructions_from_ticks, read_ticks, run_qemu
 from workbench.codegen.pil import DOUBLE_TOLERANCE, Tolerance, compare_outputs, run_pil
+from workbench.codegen import vectors as wv
 from workbench.codegen.vectors import read_outputs, record_vectors
 from workbench.design import load_design
 from workbench.errors import CodegenError
@@ -101,6 +102,30 @@ def test_pil_double_equals_the_host_controller(pil, stem):
     saved = json.loads((report.out_dir / "pil_report.json").read_text())
     assert saved["equal"] is True and saved["comparison"]["n_samples"] == vectors.n_samples
     assert "EQUAL" in (report.out_dir / "pil_report.md").read_text()
+
+
+@needs_arm
+@needs_qemu
+def test_pil_double_equals_the_host_on_inputs_that_excite_every_channel(study, tmp_path):
+    """Source: the host controller replayed (vectors.replay) over 400 samples of random
+    inputs near hover in which every one of the 12 measurements and 18 references varies:
+    the study's run leaves the yaw reference at zero throughout and the horizontal
+    references at zero for its first seconds, so a harness that dropped one of those inputs
+    would still pass the tests above."""
+    design = load_design(DESIGNS / "pp_output_ism.yaml", airframe=study.airframe)
+    rng = np.random.default_rng(7)
+    n = 400
+    meas = rng.normal(size=(n, 12)) * np.repeat([0.5, 0.2, 0.05, 0.1], 3)
+    meas[:, 8] = rng.uniform(-3.0, 3.0, n)  # heading: any
+    ref = rng.normal(size=(n, 18)) * np.repeat([0.5, 0.3, 0.2, 0.2, 0.2, 0.1], 3)
+    ctrl = design.controller
+    u, x, status = wv.replay(ctrl.step, ctrl.initial_state(), meas, ref)
+    assert np.mean(status == 0) > 0.9  # commands compared on most samples
+    vectors = wv.TestVectors(design=design.name, sample_time=design.sample_time, meas=meas, ref=ref, u=u,
+                          state=x, status=status, source="random inputs near hover, every channel")
+    assert np.all(np.std(np.hstack([meas, ref]), axis=0) > 0)
+    report = run_pil(design, None, tmp_path, vectors=vectors)
+    assert report.equal, report.to_text()
 
 
 def _corrupt(path: Path, out: Path, n_u: int, n_state: int, how: str, k: int, i: int = 0) -> None:
@@ -337,6 +362,26 @@ def test_pil_single_within_the_bound_it_states(pil):
     assert report.instructions.measured
     _, _, double = pil("pp_output_ism")
     assert report.instructions.median < double.instructions.median / 5
+
+
+@needs_arm
+@needs_qemu
+@needs_single
+def test_pil_single_equals_the_host_single_library(pil):
+    """Source: the same single-precision C compiled for the host (gcc x86-64, SSE float, no
+    FMA contraction) and replayed over the same inputs (workbench.codegen.precision.replay_c):
+    the target differs from it only where libm does (newlib against glibc), by a few float
+    ulps, far below the single-versus-double error the bound is about."""
+    from workbench.codegen import build_c, load_c
+    from workbench.codegen.precision import replay_c
+
+    _, vectors, report = pil("pp_output_ism", "single")
+    host = load_c(build_c(report.out_dir / "c"))
+    u_host, _, s_host = replay_c(host, vectors.meas, vectors.ref)
+    u, _, status = _raw_outputs(report, vectors)
+    np.testing.assert_array_equal(status, s_host)
+    assert np.max(np.abs(u - u_host)) <= 1e-6
+    assert np.mean(u == u_host) > 0.9
 
 
 # ----------------------------------------------------------------------------- CLI
