@@ -158,8 +158,8 @@ def test_generate_lists_files_and_is_deterministic(tmp_path):
     a = generate_c(design, tmp_path / "a")
     b = generate_c(design, tmp_path / "b")
     names = {p.name for p in a.paths}
-    assert {"pp_ism.h", "pp_ism.c", "pp_ism_law.c", "pp_ism_law.h", "main.c", "Makefile",
-            "CMakeLists.txt", "README.md", "pp_ism.json", "example_input.csv"} == names
+    assert {"pp_ism.h", "pp_ism.c", "pp_ism_law.c", "pp_ism_law.h", "main.c", "example_clock.c", "example_clock.h",
+            "Makefile", "CMakeLists.txt", "cortex-m4f.cmake", "README.md", "pp_ism.json", "example_input.csv"} == names
     assert names == {p.name for p in a.out_dir.iterdir()}
     for p in a.paths:
         assert p.read_bytes() == (b.out_dir / p.name).read_bytes(), p.name

@@ -10,18 +10,17 @@
  * OUTPUT.csv (stdout by default): t,status,u_col,u_lon,u_lat,u_ped per sample. On a
  * guard status the example holds the last valid command (zeros before the first one):
  * what to do then is the flight software's decision, not the controller's.
- * -r paces the loop in real time, one sample every PP_OUTPUT_ISM_SAMPLE_TIME (POSIX
- * clock_nanosleep); without it the file is replayed as fast as possible.
+ * -r paces the loop in real time, one sample every PP_OUTPUT_ISM_SAMPLE_TIME (example_clock.c:
+ * POSIX clock_nanosleep; not supported elsewhere); without it the file is replayed as fast
+ * as possible. ISO C99 otherwise: the clock is the only platform-specific part.
  */
-#define _POSIX_C_SOURCE 200112L
-
 #include <errno.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #include "pp_output_ism.h"
+#include "example_clock.h"
 
 #define N_COLUMNS (PP_OUTPUT_ISM_N_MEAS + PP_OUTPUT_ISM_N_REF)
 #define LINE_MAX_CHARS 8192
@@ -55,17 +54,6 @@ static int parse_row(const char *line, double *v, int n)
     return *p == '\0' ? 0 : -1;
 }
 
-static void add_seconds(struct timespec *t, double seconds)
-{
-    long ns = (long)(seconds * 1e9);
-    t->tv_sec += ns / 1000000000L;
-    t->tv_nsec += ns % 1000000000L;
-    if (t->tv_nsec >= 1000000000L) {
-        t->tv_sec += 1;
-        t->tv_nsec -= 1000000000L;
-    }
-}
-
 int main(int argc, char **argv)
 {
     pp_output_ism_state state;
@@ -77,7 +65,6 @@ int main(int argc, char **argv)
     char line[LINE_MAX_CHARS];
     const char *in_path = 0, *out_path = 0;
     FILE *in, *out_file = stdout;
-    struct timespec next;
     int realtime = 0, argi, status, i, rc = 0;
     long lineno = 0, k = 0;
 
@@ -97,6 +84,10 @@ int main(int argc, char **argv)
         fprintf(stderr, "usage: %s [-r] INPUT.csv [OUTPUT.csv]\n", argv[0]);
         return 1;
     }
+    if (realtime && pp_output_ism_example_clock_start() != 0) {
+        fprintf(stderr, "%s: -r not supported: no real-time clock on this platform (example_clock.c)\n", argv[0]);
+        return 1;
+    }
     in = fopen(in_path, "r");
     if (in == 0) {
         fprintf(stderr, "%s: cannot open %s\n", argv[0], in_path);
@@ -113,7 +104,6 @@ int main(int argc, char **argv)
 
     pp_output_ism_init(&state);
     fprintf(out_file, "t,status,u_col,u_lon,u_lat,u_ped\n");
-    clock_gettime(CLOCK_MONOTONIC, &next);
     while (fgets(line, sizeof line, in) != 0) {
         ++lineno;
         if (strchr(line, '\n') == 0 && !feof(in)) {
@@ -133,32 +123,31 @@ int main(int argc, char **argv)
             break;
         }
         for (i = 0; i < 3; ++i) {
-            meas.P[i] = row[0 + i];
+            meas.P[i] = (double)row[0 + i];
         }
         for (i = 0; i < 3; ++i) {
-            meas.V[i] = row[3 + i];
+            meas.V[i] = (double)row[3 + i];
         }
         for (i = 0; i < 3; ++i) {
-            meas.Theta[i] = row[6 + i];
+            meas.Theta[i] = (double)row[6 + i];
         }
         for (i = 0; i < 3; ++i) {
-            meas.omega[i] = row[9 + i];
+            meas.omega[i] = (double)row[9 + i];
         }
         for (i = 0; i < 15; ++i) {
-            ref.P_d[i / 3][i % 3] = row[12 + i];
+            ref.P_d[i / 3][i % 3] = (double)row[12 + i];
         }
         for (i = 0; i < 3; ++i) {
-            ref.psi_d[i] = row[27 + i];
+            ref.psi_d[i] = (double)row[27 + i];
         }
 
         if (realtime) {
-            clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, 0);
-            add_seconds(&next, PP_OUTPUT_ISM_SAMPLE_TIME);
+            pp_output_ism_example_clock_wait(PP_OUTPUT_ISM_SAMPLE_TIME);
         }
         status = pp_output_ism_step(&state, &meas, &ref, &out);
         if (status == PP_OUTPUT_ISM_STATUS_OK) {
             for (i = 0; i < PP_OUTPUT_ISM_N_U; ++i) {
-                u_hold[i] = out.u_c[i];
+                u_hold[i] = (double)out.u_c[i];
             }
         }
         fprintf(out_file, "%.17g,%d", (double)k * PP_OUTPUT_ISM_SAMPLE_TIME, status);

@@ -79,7 +79,7 @@ int pp_output_ism_step(pp_output_ism_state *state, const pp_output_ism_meas *mea
     casadi_real *res[PP_OUTPUT_ISM_SZ_RES];
     casadi_int iw[PP_OUTPUT_ISM_SZ_IW];
     casadi_real w[PP_OUTPUT_ISM_SZ_W];
-    int i;
+    int i, code;
 
     if (state == 0 || meas == 0 || ref == 0 || out == 0) {
         return PP_OUTPUT_ISM_STATUS_BAD_ARGUMENT;
@@ -135,14 +135,19 @@ int pp_output_ism_step(pp_output_ism_state *state, const pp_output_ism_meas *mea
         return PP_OUTPUT_ISM_STATUS_NONFINITE;
     }
 
-    /* The law's own status (the same guards, evaluated in the Function), then its outputs. */
-    if (st == 1.0) {
+    /* The law's own status (the same guards, evaluated in the Function: 0, 1 or 2, exactly
+     * representable), then its outputs. */
+    if (!(st >= 0.0 && st <= 2.0)) {
+        return PP_OUTPUT_ISM_STATUS_NONFINITE;
+    }
+    code = (int)st;
+    if (code == 1) {
         return PP_OUTPUT_ISM_STATUS_THRUST;
     }
-    if (st == 2.0) {
+    if (code == 2) {
         return PP_OUTPUT_ISM_STATUS_ATTITUDE;
     }
-    if (st != 0.0 || !pp_output_ism_all_finite(u, PP_OUTPUT_ISM_N_U)
+    if (code != 0 || !pp_output_ism_all_finite(u, PP_OUTPUT_ISM_N_U)
         || !pp_output_ism_all_finite(xn, PP_OUTPUT_ISM_N_STATE) || !pp_output_ism_all_finite(a, PP_OUTPUT_ISM_N_AUX)) {
         return PP_OUTPUT_ISM_STATUS_NONFINITE;
     }

@@ -6,6 +6,7 @@
  *   design file   pp_output_ism.yaml (sha256 420adf3f41bff036bbed8b6e5587b649c5b15215ea2488da73c5cbd265fe1d11)
  *   airframe      jiang2019 (content hash 4dec41d6e7fdeea536e388d5685402d7ffbd4ef9cf13340f535417c497c96af2)
  *   sample time   0.001 s
+ *   precision     double (every real of the API and of the law is a double)
  *
  * Usage (see README.md):
  *
@@ -35,7 +36,8 @@ extern "C" {
 #define PP_OUTPUT_ISM_N_AUX 22
 
 /* ---- constants baked into this build ----------------------------------------- */
-#define PP_OUTPUT_ISM_SAMPLE_TIME 0.001 /* s */
+#define PP_OUTPUT_ISM_SAMPLE_TIME 0.001 /* s (a double constant: the caller's clock) */
+#define PP_OUTPUT_ISM_SINGLE_PRECISION 0 /* 1: every real below is a float */
 #define PP_OUTPUT_ISM_THRUST_MIN 4.018 /* N: 0.05 m g; the law divides by T_m */
 #define PP_OUTPUT_ISM_COS_MIN 0.001 /* the law divides by cos(phi) and cos(theta) */
 #define PP_OUTPUT_ISM_DESIGN "pp_output_ism"

@@ -20,6 +20,8 @@ extern "C" {
 
 #include <math.h>
 
+#include "pp_output_ism_law.h"
+
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -55,9 +57,9 @@ extern "C" {
   #endif
 #endif
 
-casadi_real casadi_sq(casadi_real x) { return x*x;}
+static casadi_real casadi_sq(casadi_real x) { return x*x;}
 
-casadi_real casadi_fabs(casadi_real x) {
+static casadi_real casadi_fabs(casadi_real x) {
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
   return x>0 ? x : -x;
@@ -66,7 +68,7 @@ casadi_real casadi_fabs(casadi_real x) {
 #endif
 }
 
-casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
+static casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
 
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void pp_output_ism_law_casadi_version(int* major, int* minor, int* patch) {
@@ -94,6 +96,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
   casadi_real a84, a85;
+  (void)iw; (void)w; (void)mem;
   a00=arg[0]? arg[0][0] : 0;
   a01=8.1999999999999993e+00;
   a02=9.8000000000000007e+00;
@@ -410,7 +413,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a59=(a59+a60);
   a60=arg[2]? arg[2][12] : 0;
   a59=(a59+a60);
-  a60=-1.8000000000000014e+03;
+  a60=-1.8000000000000011e+03;
   a10=arg[1]? arg[1][0] : 0;
   a65=arg[2]? arg[2][0] : 0;
   a10=(a10-a65);
@@ -440,28 +443,28 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a73=1.;
   a74=arg[0]? arg[0][2] : 0;
   a74=(a73-a74);
-  a75=(!a74);
-  a76=-1.3499999999999994e+00;
+  a75=(!(_Bool)a74);
+  a76=-1.3499999999999996e+00;
   a77=(a76*a10);
-  a78=-3.7722222222222207e-01;
+  a78=-3.7722222222222213e-01;
   a79=(a78*a68);
   a77=(a77+a79);
-  a79=-2.7777777777777759e-02;
+  a79=-2.7777777777777766e-02;
   a80=(a79*a70);
   a77=(a77-a80);
-  a80=-5.5555555555555512e-04;
+  a80=-5.5555555555555523e-04;
   a81=(a80*a53);
   a77=(a77-a81);
-  a81=(a74?a77:0);
+  a81=((_Bool)a74?a77:0);
   a82=arg[0]? arg[0][3] : 0;
-  a82=(a75?a82:0);
+  a82=((_Bool)a75?a82:0);
   a81=(a81+a82);
   a77=(a77-a81);
   a82=arg[0]? arg[0][9] : 0;
   a82=(a77-a82);
   a83=1.0000000000000000e-03;
   a82=(a82/a83);
-  a82=(a75?a82:0);
+  a82=((_Bool)a75?a82:0);
   a84=casadi_fabs(a77);
   a84=sqrt(a84);
   a84=(2.*a84);
@@ -534,15 +537,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a61=(a61-a56);
   a56=(a80*a65);
   a61=(a61-a56);
-  a56=(a74?a61:0);
+  a56=((_Bool)a74?a61:0);
   a62=arg[0]? arg[0][4] : 0;
-  a62=(a75?a62:0);
+  a62=((_Bool)a75?a62:0);
   a56=(a56+a62);
   a61=(a61-a56);
   a62=arg[0]? arg[0][10] : 0;
   a62=(a61-a62);
   a62=(a62/a83);
-  a62=(a75?a62:0);
+  a62=((_Bool)a75?a62:0);
   a58=casadi_fabs(a61);
   a58=sqrt(a58);
   a58=(2.*a58);
@@ -590,15 +593,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a76=(a76+a79);
   a80=(a80*a33);
   a76=(a76-a80);
-  a80=(a74?a76:0);
+  a80=((_Bool)a74?a76:0);
   a79=arg[0]? arg[0][5] : 0;
-  a79=(a75?a79:0);
+  a79=((_Bool)a75?a79:0);
   a80=(a80+a79);
   a76=(a76-a80);
   a79=arg[0]? arg[0][11] : 0;
   a79=(a76-a79);
   a79=(a79/a83);
-  a79=(a75?a79:0);
+  a79=((_Bool)a75?a79:0);
   a78=casadi_fabs(a76);
   a78=sqrt(a78);
   a78=(2.*a78);
@@ -631,34 +634,33 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a15*a07);
   a21=(a21+a15);
   a46=(a46/a45);
-  a15=-4.5000000000000023e+02;
+  a15=-4.5000000000000017e+02;
   a60=arg[2]? arg[2][15] : 0;
   a06=(a06-a60);
   a60=sin(a06);
   a06=cos(a06);
   a60=atan2(a60,a06);
-  a15=(a15*a60);
-  a06=-4.5000000000000014e+01;
-  a69=arg[2]? arg[2][16] : 0;
-  a54=(a54-a69);
-  a06=(a06*a54);
-  a15=(a15+a06);
-  a06=-4.5000000000000028e+02;
+  a06=(a15*a60);
+  a69=-4.5000000000000007e+01;
+  a01=arg[2]? arg[2][16] : 0;
+  a54=(a54-a01);
+  a69=(a69*a54);
+  a06=(a06+a69);
   a69=arg[0]? arg[0][13] : 0;
   a01=-9.9999999999999978e-02;
   a01=(a01*a60);
-  a14=-2.2222222222222209e-03;
+  a14=-2.2222222222222214e-03;
   a14=(a14*a54);
   a01=(a01+a14);
-  a74=(a74?a01:0);
+  a74=((_Bool)a74?a01:0);
   a14=arg[0]? arg[0][12] : 0;
-  a14=(a75?a14:0);
+  a14=((_Bool)a75?a14:0);
   a74=(a74+a14);
   a01=(a01-a74);
   a14=arg[0]? arg[0][14] : 0;
   a14=(a01-a14);
   a14=(a14/a83);
-  a75=(a75?a14:0);
+  a75=((_Bool)a75?a14:0);
   a14=casadi_fabs(a01);
   a14=sqrt(a14);
   a14=(2.*a14);
@@ -668,21 +670,21 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a75=casadi_sign(a75);
   a72=(a72*a75);
   a69=(a69+a72);
-  a06=(a06*a69);
-  a15=(a15+a06);
-  a06=arg[2]? arg[2][17] : 0;
-  a63=(a63-a06);
-  a15=(a15-a63);
-  a46=(a46*a15);
+  a15=(a15*a69);
+  a06=(a06+a15);
+  a15=arg[2]? arg[2][17] : 0;
+  a63=(a63-a15);
+  a06=(a06-a63);
+  a46=(a46*a06);
   a21=(a21+a46);
   a21=(a21/a45);
   a45=-2.9411764705882351e+00;
   a46=1.7999999999999999e-01;
   a46=(a46*a52);
   a63=(a49*a46);
-  a06=2.8000000000000003e-01;
-  a06=(a06*a49);
-  a72=(a52*a06);
+  a15=2.8000000000000003e-01;
+  a15=(a15*a49);
+  a72=(a52*a15);
   a63=(a63-a72);
   a45=(a45*a63);
   a63=-2.5504799999999999e+01;
@@ -704,7 +706,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a24+a44);
   a42=(a42*a07);
   a24=(a24+a42);
-  a12=(a12*a15);
+  a12=(a12*a06);
   a24=(a24+a12);
   a41=(a41*a21);
   a24=(a24-a41);
@@ -725,15 +727,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a26=(a26-a30);
   a26=(a26/a25);
   a25=-5.5555555555555554e+00;
-  a06=(a47*a06);
+  a15=(a47*a15);
   a30=3.4000000000000002e-01;
   a30=(a30*a47);
   a23=(a49*a30);
-  a06=(a06-a23);
-  a25=(a25*a06);
-  a06=-4.8175699999999999e+01;
-  a06=(a06*a52);
-  a25=(a25+a06);
+  a15=(a15-a23);
+  a25=(a25*a15);
+  a15=-4.8175699999999999e+01;
+  a15=(a15*a52);
+  a25=(a25+a15);
   a26=(a26-a25);
   a05=(a05*a26);
   if (res[0]!=0) res[0][2]=a05;
@@ -777,8 +779,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[1]!=0) res[1][9]=a77;
   if (res[1]!=0) res[1][10]=a61;
   if (res[1]!=0) res[1][11]=a76;
-  a71=9.9999999999999980e-04;
-  a71=(a71*a60);
+  a71=(a83*a60);
   a74=(a74+a71);
   if (res[1]!=0) res[1][12]=a74;
   if (res[1]!=0) res[1][13]=a69;
@@ -809,20 +810,20 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[2]!=0) res[2][18]=a59;
   if (res[2]!=0) res[2][19]=a82;
   if (res[2]!=0) res[2][20]=a07;
-  if (res[2]!=0) res[2][21]=a15;
-  a15=4.0179999999999998e+00;
-  a00=(a00<=a15);
-  a73=(a00?a73:0);
-  a00=(!a00);
+  if (res[2]!=0) res[2][21]=a06;
+  a06=4.0179999999999998e+00;
+  a00=(casadi_real)(a00<=a06);
+  a73=((_Bool)a00?a73:0);
+  a00=(!(_Bool)a00);
   a09=casadi_fabs(a09);
-  a09=(a83<a09);
+  a09=(casadi_real)(a83<a09);
   a11=casadi_fabs(a11);
-  a83=(a83<a11);
-  a09=(a09&&a83);
-  a09=(!a09);
+  a83=(casadi_real)(a83<a11);
+  a09=(casadi_real)((_Bool)a09&&(_Bool)a83);
+  a09=(!(_Bool)a09);
   a83=2.;
-  a09=(a09?a83:0);
-  a00=(a00?a09:0);
+  a09=((_Bool)a09?a83:0);
+  a00=((_Bool)a00?a09:0);
   a73=(a73+a00);
   if (res[3]!=0) res[3][0]=a73;
   return 0;
@@ -837,6 +838,7 @@ CASADI_SYMBOL_EXPORT int pp_output_ism_law_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void pp_output_ism_law_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void pp_output_ism_law_incref(void) {
