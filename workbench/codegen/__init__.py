@@ -3,6 +3,10 @@
 ``generate_c(design, out_dir)`` writes a C99 library of ``design.controller.step`` (the
 math through CasADi's code generator, the API and build files from templates),
 ``build_c(out_dir)`` compiles its shared library, ``load_c(lib)`` calls it from Python.
+``generate_c(..., precision="single")`` writes it in ``float`` throughout and
+``measure_precision`` measures it against the double controller; ``cross_build`` compiles it
+for a Cortex-M4F (size, stack, soft-double calls) and ``run_pil`` runs it on an emulated
+board against the host controller (docs/embedded.md).
 
 >>> from workbench.design import load_design                     # doctest: +SKIP
 >>> from workbench.codegen import generate_c, build_c, load_c    # doctest: +SKIP
@@ -24,6 +28,10 @@ _EXPORTS = {
     "STATUS_CODES": "emit",
     "STATUS_NONFINITE": "emit",
     "PRECISIONS": "emit",
+    "CrossBuild": "cross",
+    "PilReport": "pil",
+    "cross_build": "cross",
+    "run_pil": "pil",
     "PrecisionReport": "precision",
     "STRICT_FLAGS": "emit",
     "TestVectors": "vectors",

@@ -38,6 +38,11 @@ import numpy as np
 
 from .. import signals as sig
 from ..errors import CodegenError
+from ..simulation import ClosedLoop, compute_metrics
+from .binding import load_c
+from .build import build_c
+from .emit import generate_c
+from .vectors import record_vectors, replay
 
 __all__ = ["BOUND_FACTOR", "PrecisionReport", "SilController", "measure_precision", "replay_c"]
 
@@ -221,12 +226,6 @@ def measure_precision(
     CodegenError
         The library is not single precision, or cannot be built.
     """
-    from ..simulation import ClosedLoop, compute_metrics
-    from .binding import load_c
-    from .build import build_c
-    from .emit import generate_c
-    from .vectors import record_vectors, replay
-
     tmp = None
     if single_library is None:
         tmp = tempfile.TemporaryDirectory(prefix="workbench_single_")

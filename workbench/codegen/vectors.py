@@ -26,6 +26,7 @@ import numpy as np
 from ..design.controller import N_MEAS
 from ..errors import CodegenError
 from ..model.linearization import REF_SIZE
+from ..simulation import ClosedLoop
 
 __all__ = ["INPUT_MAGIC", "OUTPUT_MAGIC", "TestVectors", "read_outputs", "record_vectors", "replay"]
 
@@ -152,8 +153,6 @@ def record_vectors(design, scenario, *, n_samples: int | None = None, cache_dir=
     CodegenError
         The run diverged before its first sample, or ``n_samples`` is not positive.
     """
-    from ..simulation import ClosedLoop
-
     loop = ClosedLoop.for_scenario(design, scenario)
     res = loop.run(scenario, cache_dir=cache_dir, design_name=design.name)
     n = res.valid_samples if res.diverged else res.n_steps
