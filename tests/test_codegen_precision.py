@@ -67,7 +67,8 @@ def _compile(cmd, cwd):
 
 
 def _library_sources(res):
-    return [res.files["source"], res.files["law_source"]]
+    """Every generated C file: the API, the CasADi law, the example and its clock."""
+    return [res.files["source"], res.files["law_source"], res.files["example"], res.files["example_clock"]]
 
 
 def _strict_gcc(res, extra=()):
@@ -204,6 +205,38 @@ def test_check_clean_names_what_is_left():
     assert check_clean("  a1=1.5e+00f;\n  a2=sinf(a1);\n", single=True) == []
     assert check_clean("/* a1=(a2?a3:0); */\n") == []  # comments are not code
     assert check_clean("casadi_real casadi_sq(casadi_real x) { return x*x;}\n")[0].startswith("helper without static")
+
+
+def test_cli_codegen_single_states_its_measured_error(tmp_path, capsys):
+    """``workbench codegen --precision single`` measures (here: replay only, the paper
+    scenario by default) and states the bound in the README; exit 0."""
+    from workbench.cli import main
+
+    out = tmp_path / "pp"
+    assert main(["codegen", str(PAPER / "pp.yaml"), "--precision", "single", "--replay-only", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "single vs double precision: pp, the paper scenario" in text and "stated bound (rad)" in text
+    desc = json.loads((out / "pp.json").read_text())
+    assert desc["precision"] == "single" and desc["precision_error"]["closed_loop_max_du"] is None
+    assert all(0 < v < 1e-4 for v in desc["precision_error"]["bound"].values())
+    readme = (out / "README.md").read_text()
+    assert "## Single precision" in readme and "not run" in readme
+
+
+@pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,
+                    reason="arm-none-eabi-gcc is not installed (apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi)")
+def test_cli_codegen_cross_prints_size_stack_and_soft_double(tmp_path, capsys):
+    """``workbench codegen --cross``: the Cortex-M4F build's text/data/bss, the worst-case
+    stack of <name>_step and its soft-double calls (double: many; the count is checked
+    against objdump in tests/test_pil.py)."""
+    from workbench.cli import main
+
+    assert main(["codegen", str(PAPER / "pp.yaml"), "-o", str(tmp_path / "pp"), "--cross"]) == 0
+    text = capsys.readouterr().out
+    m = re.search(r"text (\d+) B, data (\d+) B, bss (\d+) B", text)
+    assert m and int(m.group(1)) > 1000
+    assert re.search(r"pp_step: (\d+) bytes", text)
+    assert re.search(r"soft double (\d+) call sites", text)
 
 
 def test_bad_precision_is_a_codegen_error(tmp_path, study):

@@ -124,6 +124,10 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
         print(f"{role:14s} {path}")
     if args.build:
         print(f"{'library':14s} {build_c(args.output)}")
+    if args.cross:
+        from .codegen.cross import cross_build
+
+        print(cross_build(args.output).to_text())
     return 0
 
 
@@ -250,6 +254,8 @@ def _parser() -> argparse.ArgumentParser:
                         "FPU (Cortex-M4F); its error against the double controller is measured and stated in README.md")
     p.add_argument("--study", type=Path, metavar="STUDY", help="study YAML: its airframe, and the scenario the single "
                    "precision error is measured in (default: the paper scenario)")
+    p.add_argument("--cross", action="store_true", help="also cross-compile the static library for a Cortex-M4F "
+                   "(arm-none-eabi-gcc) and print its size, the worst-case stack of <name>_step and its soft-double calls")
     p.add_argument("--replay-only", action="store_true", help="single: measure on replayed inputs only, without the "
                    "closed-loop (software in the loop) run")
     p.set_defaults(func=_cmd_codegen)
