@@ -24,7 +24,7 @@ import pytest
 from workbench.codegen import STRICT_FLAGS, build_c, generate_c, load_c
 from workbench.codegen.emit import attach_precision
 from workbench.codegen.law import check_clean, clean_law, clean_law_header
-from workbench.codegen.precision import BOUND_FACTOR, measure_precision, replay_c
+from workbench.codegen.precision import BOUND_FACTOR, REALISATIONS, measure_precision, replay_c
 from workbench.codegen.vectors import record_vectors
 from workbench.design import load_design
 from workbench.errors import CodegenError
@@ -261,7 +261,8 @@ def test_single_pp_matches_double_on_replay(generated, study):
 
 
 def _bound_holds_elsewhere(design, res, study, *, closed_loop):
-    """Measure on the study, state it, and check it on another wind realisation."""
+    """Measure on the study (REALISATIONS wind seeds), state it, and check it on a wind
+    realisation it was not measured on."""
     report = measure_precision(design, study.scenario, window_start=study.window_start, label="the paper study",
                                closed_loop=closed_loop)
     stated = attach_precision(res, report)
@@ -274,7 +275,8 @@ def _bound_holds_elsewhere(design, res, study, *, closed_loop):
     worst = report.replay_max_du if report.closed_loop_max_du is None else np.maximum(report.replay_max_du,
                                                                                         report.closed_loop_max_du)
     assert np.all(bound >= BOUND_FACTOR * worst)
-    other = dataclasses.replace(study.scenario, seed=study.scenario.seed + 1)
+    assert list(report.replay_seeds) == [study.scenario.seed + k for k in range(REALISATIONS)]
+    other = dataclasses.replace(study.scenario, seed=study.scenario.seed + REALISATIONS)  # not among the measured
     c = load_c(build_c(res.out_dir))
     vec = record_vectors(design, other)
     u, _, _ = replay_c(c, vec.meas, vec.ref)

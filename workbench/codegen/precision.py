@@ -5,7 +5,8 @@ A flight computer with a single-precision FPU only (Cortex-M4F) runs the generat
 double controller the workbench designed, verified and simulated. The difference is measured,
 not estimated, in the study the design was judged in:
 
-* **replay** (open loop): the inputs the controller saw in a host run of the study
+* **replay** (open loop, over :data:`REALISATIONS` wind realisations): the inputs the
+  controller saw in a host run of the study
   (:func:`workbench.codegen.vectors.record_vectors`), fed to the compiled single library
   from its initial state; ``max |du|`` per command against the CasADi Function in double on
   the same inputs. This isolates the arithmetic: both see the same measurements.
@@ -28,6 +29,7 @@ on inputs it was not measured on).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tempfile
 from dataclasses import dataclass, field
@@ -44,10 +46,13 @@ from .build import build_c
 from .emit import generate_c
 from .vectors import record_vectors, replay
 
-__all__ = ["BOUND_FACTOR", "PrecisionReport", "SilController", "measure_precision", "replay_c"]
+__all__ = ["BOUND_FACTOR", "REALISATIONS", "PrecisionReport", "SilController", "measure_precision", "replay_c"]
 
 #: The stated bound per command is this factor times the measured maximum (rounded up).
 BOUND_FACTOR = 4.0
+#: Wind realisations of the replay (the scenario's seed and the next ones): one run's maximum
+#: is not a bound (measured: pp_ism's pedal error varies 6x between two seeds).
+REALISATIONS = 3
 
 
 def _round_up(v: float) -> float:
@@ -114,7 +119,8 @@ class PrecisionReport:
         What the measurement ran (stated in the README).
     n_samples : int
     replay_max_du : ndarray (4,)
-        Max |u_single - u_double| per command on the replayed inputs, rad.
+        Max |u_single - u_double| per command on the replayed inputs, rad, over the wind
+        realisations ``replay_seeds``.
     replay_status_mismatches : int
         Samples where the two status codes differ on the replay.
     input_rounding_max_du : ndarray (4,) or None
@@ -141,6 +147,7 @@ class PrecisionReport:
     diverged_double: bool = False
     diverged_single: bool = False
     bound: np.ndarray = field(default=None)
+    replay_seeds: tuple[int, ...] = ()
 
     @property
     def delta_rms(self) -> float | None:
@@ -162,12 +169,13 @@ class PrecisionReport:
             "closed_loop_max_du": per(self.closed_loop_max_du),
             "rms_double": self.rms_double, "rms_single": self.rms_single, "delta_rms": self.delta_rms,
             "diverged_double": self.diverged_double, "diverged_single": self.diverged_single,
-            "bound": per(self.bound), "bound_factor": BOUND_FACTOR,
+            "bound": per(self.bound), "bound_factor": BOUND_FACTOR, "replay_seeds": list(self.replay_seeds),
         }
 
     def to_text(self) -> str:
         names = sig.COMMAND.names
-        lines = [f"single vs double precision: {self.design}, {self.scenario}, {self.n_samples} samples"]
+        seeds = f", wind seeds {', '.join(map(str, self.replay_seeds))}" if self.replay_seeds else ""
+        lines = [f"single vs double precision: {self.design}, {self.scenario}, {self.n_samples} samples{seeds}"]
         lines.append("  replay max |du| (rad): " + ", ".join(f"{n} {v:.3g}" for n, v in zip(names, self.replay_max_du)))
         if self.input_rounding_max_du is not None:
             lines.append("  double law on float-rounded inputs, max |du| (rad): "
@@ -198,6 +206,7 @@ def measure_precision(
     n_samples: int | None = None,
     cache_dir: str | PathLike[str] | None = None,
     label: str = "",
+    realisations: int = REALISATIONS,
 ) -> PrecisionReport:
     """Measure the single-precision C controller of ``design`` against its double Function.
 
@@ -220,6 +229,9 @@ def measure_precision(
         Build cache of the host runs.
     label : str
         The scenario as stated in the report.
+    realisations : int
+        Wind realisations of the replay: the scenario's seed and the next ones (seed + 1,
+        ...). The closed loop and the input-rounding replay run the scenario's own seed.
 
     Raises
     ------
@@ -238,6 +250,14 @@ def measure_precision(
         u_c, _, s_c = replay_c(single_library, vec.meas, vec.ref)
         replay_du = _max_du(u_c, vec.u)
         mismatches = int(np.sum(s_c != vec.status))
+        seeds = [int(scenario.seed)]
+        for k in range(1, int(realisations)):  # further wind realisations: the bound is not one run's
+            other = dataclasses.replace(scenario, seed=int(scenario.seed) + k)
+            v = record_vectors(design, other, n_samples=n_samples, cache_dir=cache_dir)
+            u_k, _, s_k = replay_c(single_library, v.meas, v.ref)
+            replay_du = np.maximum(replay_du, _max_du(u_k, v.u))
+            mismatches += int(np.sum(s_k != v.status))
+            seeds.append(int(other.seed))
         ctrl = design.controller
         u_r, _, _ = replay(ctrl.step, ctrl.initial_state(), vec.meas.astype(np.float32).astype(float),
                            vec.ref.astype(np.float32).astype(float))
@@ -262,7 +282,7 @@ def measure_precision(
         worst = replay_du if cl_du is None else np.maximum(replay_du, cl_du)
         bound = np.array([_round_up(BOUND_FACTOR * float(v)) for v in worst])
         return PrecisionReport(
-            design=design.name, scenario=label or "the study's scenario", n_samples=vec.n_samples,
+            design=design.name, scenario=label or "the study's scenario", n_samples=vec.n_samples, replay_seeds=tuple(seeds),
             replay_max_du=replay_du, replay_status_mismatches=mismatches, input_rounding_max_du=rounding_du,
             closed_loop_max_du=cl_du,
             rms_double=rms_d, rms_single=rms_s, diverged_double=div_d, diverged_single=div_s, bound=bound,
