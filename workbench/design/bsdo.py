@@ -72,7 +72,10 @@ class BacksteppingObserverLaw(ErrorLaw):
         m = self.system.m
         return tuple(f"{self.prefix}chi{k + 1}[{i}]" for k in self._levels for i in range(m))
 
-    def expressions(self, state, e, first, Ts):
+    def expressions(self, state, e, first, Ts, gains=None):
+        """One sample of the law; it has no run-time numbers (``tunable_names`` is empty:
+        ``gains`` is None or empty; the backstepping ``gains`` field is baked)."""
+        self._checked_gains(gains)
         m = self.system.m
         r = self.system.n // m
         lv = self._levels

@@ -1,6 +1,7 @@
 """The controller object: one discrete-time CasADi Function per design.
 
     step(state, meas, ref) -> (u_c, state_next, aux, status)
+    step_tunable(state, meas, ref, gains) -> (u_c, state_next, aux, status)
 
 * ``state``: the controller's own states: the dynamic extension ``T_m``, ``T_m'``
   (Sec. 2.1, T_m'' is the law's fourth transition input), a ``started`` flag (0 before
@@ -9,6 +10,10 @@
 * ``meas``: the measured plant state [P, V, Theta, omega] (12; flapping states are not
   measured, Assumption 2 is full state feedback of the rigid body).
 * ``ref``: the reference vector (18) of :mod:`workbench.model.linearization`.
+* ``gains`` (``step_tunable`` only): the laws' numbers named by
+  :attr:`Controller.tunable_names` (the sliding laws' alpha and beta, or rho and epsilon),
+  inputs instead of constants, so that a new candidate needs no new Function; with
+  :meth:`Controller.tunable_values` it is ``step``.
 * ``u_c``: [col, lon, lat, ped], clipped to the airframe's amplitude limits if it has any,
   then moved at most ``rate_limit Ts`` from the previous command if the actuators have rate
   limits (the previous command is then a controller state, ``u_prev[...]``, starting at the
@@ -115,16 +120,54 @@ class Controller:
             parts.append(self.linearization.hover_trim().commands)
         return np.concatenate(parts)
 
+    @property
+    def tunable_names(self) -> tuple[str, ...]:
+        """The ``gains`` input of :attr:`step_tunable`: the position law's
+        ``tunable_names``, then the yaw law's (prefixed ``position.`` / ``yaw.`` when the two
+        laws' own names collide; the designs' laws are prefixed ``P_`` / ``psi_``)."""
+        p, y = tuple(self.position_law.tunable_names), tuple(self.yaw_law.tunable_names)
+        if len(set(p + y)) < len(p) + len(y):
+            p, y = tuple(f"position.{n}" for n in p), tuple(f"yaw.{n}" for n in y)
+        return p + y
+
+    def tunable_values(self) -> np.ndarray:
+        """The design's numbers of :attr:`tunable_names`: with them :attr:`step_tunable`
+        is :attr:`step`."""
+        return np.concatenate([np.asarray(self.position_law.tunable_values(), dtype=float).reshape(-1),
+                               np.asarray(self.yaw_law.tunable_values(), dtype=float).reshape(-1)])
+
     # ------------------------------------------------------------------ the Function
     @cached_property
     def step(self) -> ca.Function:
         """The control law, one sample: (state, meas, ref) -> (u_c, state_next, aux, status)."""
+        return self._step_function(tunable=False)
+
+    @cached_property
+    def step_tunable(self) -> ca.Function:
+        """:attr:`step` with the laws' numbers as an input: (state, meas, ref, gains) ->
+        (u_c, state_next, aux, status), ``gains`` of :attr:`tunable_names` (empty for laws
+        without any). Built by the same code as :attr:`step`; with ``gains =
+        tunable_values()`` it gives the same numbers, so one Function (and one compiled
+        closed loop) serves every candidate of a design structure."""
+        return self._step_function(tunable=True)
+
+    def _step_function(self, tunable: bool) -> ca.Function:
+        """:attr:`step` (``tunable`` False: the laws' numbers are constants of the graph) or
+        :attr:`step_tunable` (they are the fourth input ``gains``)."""
         lin = self.linearization
         af = lin.model.airframe
         Ts = self.sample_time
         state = ca.SX.sym("state", self.n_state)
         meas = ca.SX.sym("meas", N_MEAS)
         ref = ca.SX.sym("ref", REF_SIZE)
+        inputs, input_names = [state, meas, ref], ["state", "meas", "ref"]
+        g_P = g_Y = None
+        if tunable:
+            gains = ca.SX.sym("gains", len(self.tunable_names))
+            n_gP = len(self.position_law.tunable_names)
+            g_P, g_Y = gains[0:n_gP], gains[n_gP:]
+            inputs.append(gains)
+            input_names.append("gains")
         T, Td, started = state[0], state[1], state[2]
         first = 1 - started
         nP = len(self.position_law.state_names)
@@ -134,8 +177,8 @@ class Controller:
         xi = ca.vertcat(meas, T, Td)
         e_P, e_psi = lin.error_coordinates(xi, ref)
         f_P, f_psi = lin.drift(xi, ref)
-        nu_P, sP_next, s_P = self.position_law.expressions(sP, e_P, first, Ts)
-        nu_psi, sY_next, s_psi = self.yaw_law.expressions(sY, e_psi, first, Ts)
+        nu_P, sP_next, s_P = self.position_law.expressions(sP, e_P, first, Ts, g_P)
+        nu_psi, sY_next, s_psi = self.yaw_law.expressions(sY, e_psi, first, Ts, g_Y)
         u_P = -f_P + nu_P
         u_psi = -f_psi + nu_psi
         v = lin.transition_inputs(xi, u_P, u_psi)
@@ -161,18 +204,18 @@ class Controller:
             if self.anti_windup:
                 hold_P = ca.fmax(ca.fmax(limited[COL], limited[LON]), limited[LAT]) > 0
                 hold_Y = limited[PED] > 0
-                sP_next = ca.if_else(hold_P, self.position_law.held_state(sP, e_P, first, Ts), sP_next)
-                sY_next = ca.if_else(hold_Y, self.yaw_law.held_state(sY, e_psi, first, Ts), sY_next)
+                sP_next = ca.if_else(hold_P, self.position_law.held_state(sP, e_P, first, Ts, g_P), sP_next)
+                sY_next = ca.if_else(hold_Y, self.yaw_law.held_state(sY, e_psi, first, Ts, g_Y), sY_next)
         state_next = ca.vertcat(T_now + Ts * Td + 0.5 * Ts**2 * Tdd, Td + Ts * Tdd, 1, sP_next, sY_next, *tail)
         aux = ca.vertcat(e_P, e_psi, s_P, s_psi, u_P, u_psi)
         t_min = minimum_thrust(af)
         cos_ok = ca.logic_and(ca.fabs(ca.cos(meas[PHI])) > COS_MIN, ca.fabs(ca.cos(meas[THETA_ANGLE])) > COS_MIN)
         status = ca.if_else(T <= t_min, STATUS_THRUST, ca.if_else(cos_ok, STATUS_OK, STATUS_ATTITUDE))
         return ca.Function(
-            f"{self.name}_step",
-            [state, meas, ref],
+            f"{self.name}_step{'_tunable' if tunable else ''}",
+            inputs,
             [u_c, state_next, aux, status],
-            ["state", "meas", "ref"],
+            input_names,
             ["u_c", "state_next", "aux", "status"],
             {"cse": True},
         )

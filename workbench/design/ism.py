@@ -127,6 +127,19 @@ class BoundaryLayerLaw:
 SlidingLaw = SecondOrderLaw | BoundaryLayerLaw
 
 
+def _times(k, a):
+    """``k * a`` for a symbolic scalar ``k``, rounded as the baked law's ``c * a`` (constant
+    ``c``) is: CasADi folds ``c * (c2 * b)`` with constants into ``(c c2) * b``, so when
+    ``a`` is such a product this returns ``(k c2) * b`` (the same numbers as the folded
+    constant), else ``k * a``. Keeps the tunable law bit for bit the baked one at the
+    design's numbers (a one-ulp difference grows without bound in a chaotic loop)."""
+    if a.is_op(ca.OP_MUL):
+        for i in (0, 1):
+            if a.dep(i).is_constant():
+                return (k * a.dep(i)) * a.dep(1 - i)
+    return k * a
+
+
 @dataclass(frozen=True)
 class IsmLaw(ErrorLaw):
     """Eqs. (20)-(23) in discrete time at sample time Ts.
@@ -161,7 +174,26 @@ class IsmLaw(ErrorLaw):
             names += [f"{self.prefix}s_prev[{i}]" for i in range(m)]
         return tuple(names)
 
-    def expressions(self, state, e, first, Ts):
+    @property
+    def tunable_names(self) -> tuple[str, ...]:  # type: ignore[override]
+        """The sliding law's numbers: ``alpha[i]`` of every sliding variable, then ``beta[i]``
+        (second-order law), or ``rho``, ``epsilon`` (boundary layer); prefixed."""
+        if isinstance(self.law, SecondOrderLaw):
+            m = self.n_sliding
+            return tuple(f"{self.prefix}{g}[{i}]" for g in ("alpha", "beta") for i in range(m))
+        return (f"{self.prefix}rho", f"{self.prefix}epsilon")
+
+    def tunable_values(self) -> np.ndarray:
+        if isinstance(self.law, SecondOrderLaw):
+            m = self.n_sliding
+            return np.concatenate([np.broadcast_to(np.asarray(self.law.alpha, dtype=float), (m,)),
+                                   np.broadcast_to(np.asarray(self.law.beta, dtype=float), (m,))])
+        return np.array([self.law.rho, self.law.epsilon], dtype=float)
+
+    def expressions(self, state, e, first, Ts, gains=None):
+        """Eqs. (20)-(23) of one sample; ``gains`` (:attr:`tunable_names`) replaces the
+        sliding law's numbers when given (ErrorLaw.expressions)."""
+        gains = self._checked_gains(gains)
         m = self.n_sliding
         sys = self.system
         G = ca.DM(self.G)
@@ -173,8 +205,11 @@ class IsmLaw(ErrorLaw):
         if isinstance(self.law, SecondOrderLaw):
             w, s_prev = state[m : 2 * m], state[2 * m : 3 * m]
             s_dot = ca.if_else(first, ca.DM.zeros(m), (s - s_prev) / Ts)
-            alpha = ca.DM(self.law.alpha)
-            beta = ca.DM(self.law.beta)
+            if gains is None:
+                alpha = ca.DM(self.law.alpha)
+                beta = ca.DM(self.law.beta)
+            else:
+                alpha, beta = gains[0:m], gains[m : 2 * m]
             u1s = -alpha * ca.sign(s_dot + beta * ca.sqrt(ca.fabs(s)) * ca.sign(s))
             w_next = w + Ts * u1s
             u1 = ca.DM(np.linalg.inv(GB)) @ w_next
@@ -183,8 +218,13 @@ class IsmLaw(ErrorLaw):
             q = ca.DM(GB.T) @ s
             # max(||q||, eps) written so that its derivative is finite at q = 0 (the
             # linearised loop, simulation/linear.py; norm_2's is not), same values
-            eps = self.law.epsilon
-            u1 = -self.law.rho * q / ca.fmax(ca.sqrt(ca.fmax(ca.sumsqr(q), eps**2)), eps)
+            if gains is None:
+                eps = self.law.epsilon
+                num = -self.law.rho * q
+            else:
+                eps = gains[1]
+                num = ca.vertcat(*(_times(-gains[0], q[i]) for i in range(q.numel())))
+            u1 = num / ca.fmax(ca.sqrt(ca.fmax(ca.sumsqr(q), eps**2)), eps)
             extra = []
         # forward Euler on purpose: in steady state it forces G (A + BK) e = 0, i.e. C e = 0
         # with G of Eq. (27) (Theorem 2). The ZOH-exact integral G (Phi + Gamma K - I) e
@@ -193,10 +233,12 @@ class IsmLaw(ErrorLaw):
         sigma_next = sigma + Ts * (G @ Acl @ e)
         return u0 + u1, ca.vertcat(sigma_next, *extra), s
 
-    def held_state(self, state, e, first, Ts):
+    def held_state(self, state, e, first, Ts, gains=None):
         """Conditional integration (docs/design.md#anti-windup): sigma and, for the
         second-order law, w keep their values (sigma after its first-sample start G e);
-        s_prev still takes this sample's s, so s' stays the backward difference of s."""
+        s_prev still takes this sample's s, so s' stays the backward difference of s.
+        The held state does not depend on the gains (``gains`` is only checked)."""
+        self._checked_gains(gains)
         m = self.n_sliding
         G = ca.DM(self.G)
         sigma = ca.if_else(first, G @ e, state[0:m])

@@ -49,7 +49,7 @@ from .health import HEALTH_CONTROLLER, HEALTH_OK, HEALTH_THRUST, state_check_fun
 from .plant_vector import N_PLANT_PARAMETERS, plant_parameters
 from .realism import N_MEAS, LoopLayout, exogenous_samples, initial_memory, sense
 from .result import SimResult
-from .rollout import BACKENDS, DEFAULT_CHUNK, _chunked, _python_loop, reference_samples
+from .rollout import BACKENDS, DEFAULT_CHUNK, _chunked, _python_loop, held_inputs, reference_samples, rollout_function
 from .scenario import Scenario
 from .sensors import SensorModel
 
@@ -58,8 +58,6 @@ __all__ = [
     "N_PLANT_PARAMETERS",
     "plant_parameters",
 ]
-
-
 
 
 # =============================================================================== closed loop
@@ -90,6 +88,10 @@ class ClosedLoop:
         campaign. ``airframe`` and ``disturbance`` then
         only give the default value :attr:`plant_parameters`. The controller is unchanged:
         it is designed for its own airframe.
+    tunable : bool
+        Make the controller's law numbers (``controller.tunable_names``) an input ``gains`` of
+        every step and rollout, after ``plant`` (``Controller.step_tunable``): one compiled
+        loop serves every candidate. Default ``controller.tunable_values()``: the baked loop.
 
     Notes
     -----
@@ -107,6 +109,7 @@ class ClosedLoop:
     parametric: bool = False
     actuators: ActuatorModel | None = None
     sensors: SensorModel = field(default_factory=SensorModel)
+    tunable: bool = False
     _built: dict = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self):
@@ -119,7 +122,7 @@ class ClosedLoop:
 
     @classmethod
     def for_scenario(cls, design, scenario: Scenario, *, airframe: Airframe | None = None,
-                     parametric: bool = False) -> ClosedLoop:
+                     parametric: bool = False, tunable: bool = False) -> ClosedLoop:
         """The closed loop of ``design`` (a Design or a Controller) in ``scenario``'s plant."""
         controller, af = _controller_and_airframe(design, airframe)
         scenario.resolve_sample_time(controller.sample_time)
@@ -127,13 +130,22 @@ class ClosedLoop:
             controller=controller, airframe=af, disturbance=scenario.lumped(af),
             flapping=scenario.flapping, substeps=scenario.substeps,
             divergence_bound=scenario.divergence_bound, parametric=parametric,
-            sensors=scenario.sensors,
+            sensors=scenario.sensors, tunable=tunable,
         )
 
     @cached_property
     def plant_parameters(self) -> np.ndarray:
         """The ``plant`` input of a parametric loop for its own airframe and disturbance."""
         return plant_parameters(self.airframe, self.disturbance, self.actuators)
+
+    @property
+    def _held(self) -> list[tuple[str, int]]:
+        """The inputs held over a horizon, (name, size): ``plant`` (parametric), ``gains`` (tunable)."""
+        return [("plant", N_PLANT_PARAMETERS)] * self.parametric + [("gains", len(self.controller.tunable_names))] * self.tunable
+
+    @property
+    def _tag(self) -> str:  # the Functions' name suffix
+        return "_parametric" * self.parametric + "_tunable" * self.tunable
 
     # ------------------------------------------------------------------ sizes
     @cached_property
@@ -218,7 +230,7 @@ class ClosedLoop:
         and ``ref``; its command, quantised, and ``wind`` are held over ``substeps`` RK4 steps
         of the plant (Eqs. 1-11, 38) and its servos, with the lumped disturbance of Eq. (37)
         evaluated at every stage. When ``health != 0`` the states are frozen (module
-        docstring).
+        docstring). Then the held inputs ``plant`` (parametric) and ``gains`` (tunable).
         """
         return self._build_step(analysis=False)
 
@@ -231,7 +243,8 @@ class ClosedLoop:
         own command; ``command`` is what the loop would apply (the controller's command, or
         with a computation delay the one of the sample before). No quantisation (its
         derivative is zero almost everywhere: the linear analyses see a quantiser as the
-        identity, its describing function for small steps) and no health freeze.
+        identity, its describing function for small steps) and no health freeze. Held inputs
+        as in :attr:`step` (a tunable loop's ``gains`` too: its linear analyses must pass them).
         """
         return self._build_step(analysis=True)
 
@@ -250,7 +263,8 @@ class ClosedLoop:
             noise = exo[len(sig.WIND) : len(sig.WIND) + N_MEAS]
             updates = exo[len(sig.WIND) + N_MEAS :]
             meas, memory_next = sense(sens, lay, x, noise, updates)
-        u, cs_next, aux, status = self.controller.step(cs, meas, ref)
+        gains = [ca.MX.sym("gains", n) for name, n in self._held if name == "gains"]
+        u, cs_next, aux, status = (self.controller.step_tunable if gains else self.controller.step)(cs, meas, ref, *gains)
         command = u if not lay.n_delay else x[lay.delayed_command]
         if lay.n_delay:
             memory_next.append(u)
@@ -289,6 +303,7 @@ class ClosedLoop:
             thrust = self.plant.thrust
             servo_rhs = act.derivative
             extra_in, extra_names = [], []
+        extra_in, extra_names = extra_in + gains, extra_names + ["gains"] * len(gains)
 
         def rhs(xx):  # the paper's loop unchanged without servos
             if act.is_ideal:
@@ -310,7 +325,7 @@ class ClosedLoop:
             xn = ca.vertcat(xn, *memory_next)
         if analysis:
             return ca.Function(
-                f"{self.name}_loop_broken{'_parametric' if self.parametric else ''}",
+                f"{self.name}_loop_broken{self._tag}",
                 [x, cs, ref, exo, applied, *extra_in], [xn, cs_next, command],
                 ["x", "ctrl_state", "ref", exo.name(), "applied", *extra_names],
                 ["x_next", "ctrl_state_next", "command"],
@@ -329,7 +344,7 @@ class ClosedLoop:
             outs.append(meas)
             out_names.append("meas")
         return ca.Function(
-            f"{self.name}_closed_loop{'_parametric' if self.parametric else ''}",
+            f"{self.name}_closed_loop{self._tag}",
             [x, cs, ref, exo, *extra_in], outs,
             ["x", "ctrl_state", "ref", exo.name(), *extra_names], out_names,
         )
@@ -348,25 +363,14 @@ class ClosedLoop:
 
         ``(x0, ctrl_state0, refs[18 x n], winds[2 x n]) -> (X[nx x n], C[n_c x n], U[4 x n],
         AUX[n_aux x n], STATUS[1 x n], HEALTH[1 x n])`` with ``X[:, k] = x_{k+1}``; a
-        parametric loop takes a fifth input ``plant`` (held over the horizon).
+        parametric loop takes a fifth input ``plant``, a tunable loop then ``gains`` (held).
         """
         n = check_int(n_steps, "n_steps", 1)
         key = ("rollout", n, bool(expand))
         if key not in self._built:
-            base = self.step_function(expand)
-            acc = base.mapaccum(f"{base.name()}_acc", n, 2)
-            ins = [ca.MX.sym(acc.name_in(i), acc.sparsity_in(i)) for i in range(4)]
-            names = ["x0", "ctrl_state0", "refs", "winds" if self.sensors.is_ideal else "exos"]
-            args = list(ins)
-            if self.parametric:
-                plant = ca.MX.sym("plant", N_PLANT_PARAMETERS)
-                ins.append(plant)
-                names.append("plant")
-                args.append(ca.repmat(plant, 1, n))
-            self._built[key] = ca.Function(
-                f"{self.name}_rollout{n}{'' if expand else '_mx'}{'_parametric' if self.parametric else ''}",
-                ins, acc(*args), names, ["X", "CTRL", "U", "AUX", "STATUS", "HEALTH", "MEAS"][: base.n_out()],
-            )
+            self._built[key] = rollout_function(
+                self.step_function(expand), n, f"{self.name}_rollout{n}{'' if expand else '_mx'}{self._tag}",
+                "winds" if self.sensors.is_ideal else "exos", self._held)
         return self._built[key]
 
     def compiled(self, n_steps: int, *, expand: bool = True, cache_dir=None) -> CompiledFunction:
@@ -401,6 +405,7 @@ class ClosedLoop:
         keep_controller_state: bool = True,
         design_name: str | None = None,
         plant: np.ndarray | None = None,
+        gains: np.ndarray | None = None,
     ) -> SimResult:
         """Simulate ``scenario`` and return the sampled result.
 
@@ -425,6 +430,9 @@ class ClosedLoop:
         plant : array, optional
             Parametric loops only: the plant's numbers (default :attr:`plant_parameters`;
             see :func:`plant_parameters`). The scenario's uncertainty is then ignored.
+        gains : array, optional
+            Tunable loops only: one number per ``controller.tunable_names`` (default
+            ``controller.tunable_values()``); the result's settings state them (``"gains"``).
 
         Returns
         -------
@@ -435,7 +443,7 @@ class ClosedLoop:
         ------
         SimulationError
             Bad settings (backend, horizon not a whole number of samples, sample time or
-            plant settings not matching).
+            plant settings not matching, plant or gains not taken or of the wrong length).
         CodegenError
             The compiled backend could not build.
         """
@@ -462,14 +470,7 @@ class ClosedLoop:
         else:
             exo = exogenous_samples(winds, self.sensors, self.layout)
             x0, c0 = self.initial_state(exo[0, len(sig.WIND) : len(sig.WIND) + N_MEAS])
-        extra = []
-        if self.parametric:
-            pv = self.plant_parameters if plant is None else np.ascontiguousarray(plant, dtype=float).reshape(-1)
-            if pv.size != N_PLANT_PARAMETERS:
-                raise SimulationError(f"plant: expected {N_PLANT_PARAMETERS} numbers, found {pv.size}")
-            extra = [pv]
-        elif plant is not None:
-            raise SimulationError("plant: only a parametric ClosedLoop takes plant parameters")
+        extra = held_inputs(self, plant, gains)
         prepare = time.perf_counter() - t_prep
         t_build = time.perf_counter()
         info: dict[str, Any] = {}
@@ -493,6 +494,8 @@ class ClosedLoop:
         run_time = time.perf_counter() - t_run
         settings = run_settings(self, scenario, Ts, N, backend, chunk, expand, info,
                                 None if plant is None else extra[0])
+        if self.tunable:  # the numbers this run's controller flew
+            settings["gains"] = dict(zip(self.controller.tunable_names, map(float, extra[-1])))
         timing = {"prepare": prepare, "build": build, "run": run_time}
         t_post = time.perf_counter()
         result = assemble_result(

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..errors import SimulationError
 from ..model.linearization import REF_SIZE
+from .plant_vector import N_PLANT_PARAMETERS
 
 __all__ = [
     "BACKENDS",
@@ -70,6 +71,47 @@ def reference_samples(reference, t: np.ndarray, *, memo: dict | None = None) -> 
     return out
 
 
+def rollout_function(step: ca.Function, n: int, name: str, per_sample: str = "winds",
+                     held: list[tuple[str, int]] = ()) -> ca.Function:
+    """``step.mapaccum(n)`` as :func:`_chunked` takes it: ``(x0, ctrl_state0, refs,
+    <per_sample>, *held)``, the first two accumulated, ``refs`` and ``per_sample`` one
+    column per sample, each ``held`` input (name, size: ``plant``, ``gains``) one value
+    for the whole horizon."""
+    acc = step.mapaccum(f"{step.name()}_acc", n, 2)
+    ins = [ca.MX.sym(acc.name_in(i), acc.sparsity_in(i)) for i in range(4)]
+    names = ["x0", "ctrl_state0", "refs", per_sample]
+    args = list(ins)
+    for h, size in held:
+        ins.append(ca.MX.sym(h, size))
+        names.append(h)
+        args.append(ca.repmat(ins[-1], 1, n))
+    return ca.Function(name, ins, acc(*args), names, ["X", "CTRL", "U", "AUX", "STATUS", "HEALTH", "MEAS"][: step.n_out()])
+
+
+def held_inputs(loop, plant=None, gains=None) -> list[np.ndarray]:
+    """The inputs a run of ``loop`` holds over its horizon, checked: ``plant`` of a
+    parametric loop (default its ``plant_parameters``), then ``gains`` of a tunable loop
+    (default ``controller.tunable_values()``). SimulationError for one the loop does not
+    take or of the wrong length."""
+    extra = []
+    if loop.parametric:
+        pv = loop.plant_parameters if plant is None else np.ascontiguousarray(plant, dtype=float).reshape(-1)
+        if pv.size != N_PLANT_PARAMETERS:
+            raise SimulationError(f"plant: expected {N_PLANT_PARAMETERS} numbers, found {pv.size}")
+        extra.append(pv)
+    elif plant is not None:
+        raise SimulationError("plant: only a parametric ClosedLoop takes plant parameters")
+    if loop.tunable:
+        names = loop.controller.tunable_names
+        gv = loop.controller.tunable_values() if gains is None else np.ascontiguousarray(gains, dtype=float).reshape(-1)
+        if gv.size != len(names):
+            raise SimulationError(f"gains: expected {len(names)} numbers ({', '.join(names) or 'none'}), found {gv.size}")
+        extra.append(gv)
+    elif gains is not None:
+        raise SimulationError("gains: only a tunable ClosedLoop takes gains; build it with tunable=True")
+    return extra
+
+
 def _python_loop(fn: ca.Function, x0, c0, refs, winds, extra=()):
     """The reference loop: one call of the step Function per sample."""
     N = refs.shape[0]
@@ -86,7 +128,7 @@ def _python_loop(fn: ca.Function, x0, c0, refs, winds, extra=()):
 def _chunked(fn: ca.Function, M: int, x0, c0, refs, winds, extra=()):
     """Evaluate a rollout Function of ``M`` samples over the horizon, through its buffer.
 
-    ``extra`` are inputs held over the horizon (the ``plant`` of a parametric loop);
+    ``extra`` are inputs held over the horizon (:func:`held_inputs`: ``plant``, ``gains``);
     ``winds`` is the per-sample input (the wind, or the ``exo`` of a loop with sensors).
 
     The inputs and outputs of ``fn`` are dense column-major (rows x M) matrices, i.e. the
