@@ -157,6 +157,44 @@ def _cmd_pil(args: argparse.Namespace) -> int:
     return 0 if report.equal else 1
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    """Exit 0 a tuned design was written and passes verify, 1 no candidate was feasible and
+    verified (the report says why), 2 bad input, 130 Ctrl-C (the state is kept: --resume)."""
+    from .tuning.problem import Weights
+    from .tuning.run import TuningSettings, tune_design
+
+    cd = args.disturbance_rate_bound
+    if cd not in ("design", "measured"):
+        try:
+            cd = float(cd)
+        except ValueError:
+            raise ConfigError(f"--disturbance-rate-bound: expected design, measured or a number, found {cd!r}") from None
+        if not (cd > 0 and cd < float("inf")):
+            raise ConfigError(f"--disturbance-rate-bound: expected a positive number, found {cd!r}")
+    for name in ("samples", "budget"):
+        v = getattr(args, name)
+        if v is not None and v < (0 if name == "samples" else 1):
+            raise ConfigError(f"--{name}: expected {'>= 0' if name == 'samples' else '>= 1'}, found {v}")
+    settings = TuningSettings(
+        design=str(args.design.resolve()), study=str(args.study.resolve()), n_samples=args.samples, seed=args.seed,
+        budget=args.budget, disturbance_rate_bound=cd, margin=args.margin,
+        weights=Weights(yaw=args.yaw_weight, actuation=args.actuation_weight), popsize=args.popsize,
+    )
+    try:
+        outcome = tune_design(settings, args.output, workers=args.workers, scheduler=args.scheduler,
+                              resume=args.resume, progress=not args.quiet)
+    except KeyboardInterrupt:
+        print(f"error: interrupted; the evaluations so far are kept in {args.output / 'state'}: "
+              "run the same command with --resume to continue", file=sys.stderr)
+        return 130
+    for role, path in sorted(outcome.files.items()):
+        print(f"{role:8s} {path}")
+    if not outcome.ok:
+        print("error: no candidate was both feasible and passed verify; see the report", file=sys.stderr)
+        return 1
+    return 0
+
+
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     """Exit 0 done, 1 runs could not be made (failed rows, named worker and cause; a
     resume runs them), 2 bad input (nothing written), 130 Ctrl-C (rows kept, resumable)."""
@@ -259,6 +297,28 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--replay-only", action="store_true", help="single: measure on replayed inputs only, without the "
                    "closed-loop (software in the loop) run")
     p.set_defaults(func=_cmd_codegen)
+
+    p = sub.add_parser("tune", help="tune a design's sliding-law gains in a study: minimise tracking error under "
+                       "Theorem 1, verify and actuation constraints (exit 0 tuned and verified, 1 none feasible, "
+                       "2 bad input, 130 interrupted: --resume)")
+    p.add_argument("design", type=Path, help="design YAML file (an ISM design)")
+    p.add_argument("--study", type=Path, required=True, help="study YAML: its airframe, scenario and perturbations")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="output directory")
+    p.add_argument("--samples", type=int, default=0, metavar="N", help="Monte Carlo draws averaged with the nominal "
+                   "scenario (default 0; needs the study's montecarlo section)")
+    p.add_argument("--budget", type=int, default=200, metavar="EVALS", help="evaluations of the objective (default 200)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="optimiser and draws seed (default 0)")
+    p.add_argument("--workers", type=int, metavar="W", help="local worker processes (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler; its workers must see the files at the same paths")
+    p.add_argument("--resume", action="store_true", help="continue the run kept in DIR/state")
+    p.add_argument("--disturbance-rate-bound", default="design", metavar="CD",
+                   help="C_d of Theorem 1: design (the file's), measured (what the study produces), or a number")
+    p.add_argument("--margin", type=float, default=0.05, help="Theorem 1 must hold with this margin (default 0.05)")
+    p.add_argument("--yaw-weight", type=float, default=1.0, help="m per rad of windowed RMS yaw error in J (default 1)")
+    p.add_argument("--actuation-weight", type=float, default=1e-3, help="m per unit of actuator usage in J (default 1e-3)")
+    p.add_argument("--popsize", type=int, help="CMA-ES population (default: CMA's)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_tune)
 
     p = sub.add_parser("pil", help="processor in the loop: the generated C on an emulated Cortex-M4F (QEMU mps2-an386) "
                        "against the host controller on a study run's inputs (exit 0 equal, 1 not equal, 2 bad input)")

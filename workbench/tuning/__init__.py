@@ -30,6 +30,17 @@ _EXPORTS = {
     "penalised_objectives": "optimizer",
     "tqdm_progress": "optimizer",
     "tune": "optimizer",
+    "Admissibility": "admissible",
+    "DisturbanceRate": "admissible",
+    "TuningOutcome": "run",
+    "TuningProblem": "problem",
+    "TuningSettings": "run",
+    "Weights": "problem",
+    "admissibility": "admissible",
+    "build_problem": "run",
+    "disturbance_rate": "admissible",
+    "gain_layout": "admissible",
+    "tune_design": "run",
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
 
