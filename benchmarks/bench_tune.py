@@ -89,13 +89,18 @@ def main(argv=None) -> int:
         per_min_1 = 60.0 * len(cands) / one_core
 
         # the same over W worker processes (each builds its problem once, from the cache)
+        from concurrent.futures import ProcessPoolExecutor
+        from multiprocessing import get_context
+
         from workbench.tuning.optimizer import local_map
 
         items = [(settings, str(cache), c) for c in cands]
-        local_map(evaluate_gains, items[: args.workers], args.workers)  # start the workers' problems: not timed
-        t0 = time.perf_counter()
-        local_map(evaluate_gains, items, args.workers)
-        wall = time.perf_counter() - t0
+        with ProcessPoolExecutor(max_workers=args.workers, mp_context=get_context("spawn")) as pool:
+            # one pool for the run, as tune_design keeps it: each worker builds its problem once
+            local_map(evaluate_gains, items[: 4 * args.workers], executor=pool)  # warm-up: not timed
+            t0 = time.perf_counter()
+            local_map(evaluate_gains, items, executor=pool)
+            wall = time.perf_counter() - t0
         per_min_w = 60.0 * len(cands) / wall
 
         # recompiling per candidate

@@ -40,11 +40,7 @@ from ..model.helicopter import PARAMETER_NAMES, HeliModel
 from ..model.linearization import REF_SIZE, FeedbackLinearization
 from .assembly import assemble_result, run_settings
 from .build_cache import CompiledFunction, compile_function
-from .disturbances import (
-    N_DISTURBANCE_PARAMETERS,
-    LumpedDisturbance,
-    lumped_disturbance_parametric,
-)
+from .disturbances import N_DISTURBANCE_PARAMETERS, LumpedDisturbance, lumped_disturbance_parametric
 from .health import HEALTH_CONTROLLER, HEALTH_OK, HEALTH_THRUST, state_check_function
 from .plant_vector import N_PLANT_PARAMETERS, plant_parameters
 from .realism import N_MEAS, LoopLayout, exogenous_samples, initial_memory, sense
@@ -463,7 +459,13 @@ class ClosedLoop:
             refs.setflags(write=False)
             self._built[rkey] = hit = (scenario.reference, refs)  # keeps the reference alive: id is stable
         refs = hit[1]
-        winds = np.ascontiguousarray(scenario.wind.samples(N, Ts, scenario.seed), dtype=float)
+        memo, wkey = self._built.setdefault("wind_samples", {}), (scenario.wind, N, Ts, scenario.seed)
+        if (winds := memo.pop(wkey, None)) is None:  # the last 16 winds (a tuner repeats its scenarios)
+            winds = np.ascontiguousarray(scenario.wind.samples(N, Ts, scenario.seed), dtype=float)
+            winds.setflags(write=False)
+        memo[wkey] = winds
+        if len(memo) > 16:
+            memo.pop(next(iter(memo)))
         if self.sensors.is_ideal:
             exo = winds
             x0, c0 = self.initial_state()

@@ -306,8 +306,8 @@ def actuation_indices(u, sample_time: float, *, lower=None, upper=None, rate_lim
 
     Notes
     -----
-    ``high_frequency_power`` is the periodogram (:func:`scipy.signal.periodogram`, boxcar
-    window, mean removed) summed above the cut-off over its sum: by Parseval the sum of a
+    ``high_frequency_power`` is the periodogram (that of :func:`scipy.signal.periodogram`,
+    boxcar window, mean removed: :func:`_periodogram`) summed above the cut-off over its sum: by Parseval the sum of a
     boxcar periodogram is the variance exactly, so the ratio is a fraction of the variance;
     Welch's averaging would trade this for a smoother estimate and a coarser frequency grid
     (its segments), which the index does not need.
@@ -339,10 +339,7 @@ def actuation_indices(u, sample_time: float, *, lower=None, upper=None, rate_lim
         r = np.asarray(rate_limit, float).reshape(4)
         limited = np.isfinite(r)
         at_rate[limited] = (np.abs(rate[:, limited]) >= r[limited] * (1.0 - RATE_TOLERANCE)).mean(axis=0)
-    # scipy.signal is imported on first use (start-up time of every campaign worker)
-    from scipy.signal import periodogram
-
-    f, p = periodogram(u, fs=1.0 / ts, window="boxcar", detrend="constant", scaling="density", axis=0)
+    f, p = _periodogram(u, ts)
     total = p.sum(axis=0)
     above = np.array([p[f > cut[i], i].sum() for i in range(4)])
     hf = np.divide(above, total, out=np.zeros(4), where=total > 0)
@@ -351,6 +348,24 @@ def actuation_indices(u, sample_time: float, *, lower=None, upper=None, rate_lim
     return dict(rms_rate=tup(rms_rate), total_variation=tup(tv), at_amplitude_limit=tup(at_amp),
                 at_rate_limit=tup(at_rate), high_frequency_power=tup(hf), high_frequency_cutoff=tup(cut),
                 actuation=verdict, actuation_detail=detail)
+
+
+def _periodogram(u: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided boxcar periodogram of the columns of ``u``, mean removed, up to a constant.
+
+    What ``scipy.signal.periodogram(u, fs=1/ts, window="boxcar", detrend="constant",
+    scaling="density", axis=0)`` computes, without its density scale (it cancels in the
+    ratio the index takes) and at a third of its cost (the tuner computes it per candidate):
+    ``|rfft(u - mean)|^2``, the bins other than DC and Nyquist doubled (the one-sided sum).
+    """
+    n = u.shape[0]
+    X = np.fft.rfft(u - u.mean(axis=0), axis=0)
+    p = X.real**2 + X.imag**2
+    if n % 2:
+        p[1:] *= 2.0
+    else:
+        p[1:-1] *= 2.0
+    return np.fft.rfftfreq(n, d=ts), p
 
 
 def _verdict(hf, swings, at_amp, at_rate, cut, tv, span) -> tuple[str, str]:

@@ -110,7 +110,9 @@ def build_problem(settings: TuningSettings, *, cache_dir=None) -> TuningProblem:
             if s.sensors is not None:
                 sc = dataclasses.replace(sc, sensors=s.sensors)
             cases.append(ScenarioCase(f"sample {sid}", sc, s.plant(), sid))
-    base = ClosedLoop.for_scenario(design, study.scenario, parametric=True, tunable=True)
+    # the plant's numbers are an input only when draws perturb the airframe (the parametric
+    # rollout is about 15 % slower than the one with the airframe's numbers baked in)
+    base = ClosedLoop.for_scenario(design, study.scenario, parametric=bool(settings.n_samples), tunable=True)
     rate = np.asarray(base.actuators.rate_limits, dtype=float)  # inf where a command has none
     rates = np.where(np.isfinite(rate) & (rate > 0), rate, REFERENCE_RATE)
     cd = settings.disturbance_rate_bound
