@@ -18,10 +18,12 @@ $(STAMP): $(BIN)/python pyproject.toml
 install: $(STAMP)
 
 # The paper's study in its ideal world and in a realistic one (servos, sensors, delay:
-# docs/realistic.md), one report each, and reports/side_by_side.html with both, design by design.
+# docs/realistic.md), one report each, and reports/side_by_side.html with both, design by design;
+# then the paper's sliding gains against those `workbench tune` certified (docs/tuning.md).
 demo: $(STAMP)
 	$(BIN)/workbench compare designs/jiang2019/study.yaml designs/jiang2019/study_realistic.yaml \
 		-o reports/jiang2019 -o reports/jiang2019_realistic --side-by-side reports
+	$(BIN)/workbench compare designs/jiang2019/study_tuned.yaml -o reports/jiang2019_tuned
 
 # The tests that fit the 5-minute budget on 2 cores; the slow ones (marked `slow`: the 30 s
 # paper scenario per design in software in the loop, sanitizers, valgrind, ...) run in CI

@@ -130,9 +130,12 @@ def write_outputs(problem, settings, values, ev, out_dir, *, outcome=None, draft
     out = Path(out_dir)
     files: dict[str, Path] = {}
     stem = Path(settings.design).stem
-    design_path = out / f"{stem}_tuned.yaml"
+    # a draft (a candidate on its way through verify) never takes the result's name
+    design_path = out / "state" / "candidate.yaml" if draft else out / f"{stem}_tuned.yaml"
+    if not draft and values is None and design_path.exists():
+        design_path.unlink()  # no verified candidate: no tuned design, not even an old one
     if values is not None:
-        spec = tuned_spec(settings.design, problem.names, values, out_dir=out,
+        spec = tuned_spec(settings.design, problem.names, values, out_dir=design_path.parent,
                           airframe_source=problem.study.airframe.source, cd_used=cd_used)
         text = _comment(settings, problem, values, ev, outcome, cd_used, measured) + yaml.safe_dump(
             spec, sort_keys=False, default_flow_style=None)
