@@ -143,7 +143,7 @@ def write_outputs(problem, settings, values, ev, out_dir, *, outcome=None, draft
         files["design"] = design_path
     if draft:
         return files
-    data = _summary(problem, settings, values, ev, outcome, cd_used)
+    data = _summary(problem, settings, values, ev, outcome, cd_used, out)
     _atomic_write(out / "tune.json", json.dumps(data, indent=1, default=_default) + "\n")
     files["json"] = out / "tune.json"
     _atomic_write(out / "tune_report.html", _report_html(problem, settings, values, outcome, data))
@@ -161,11 +161,21 @@ def _default(o):
     return str(o)
 
 
-def _summary(problem, settings, values, ev, outcome, cd_used) -> dict[str, Any]:
+def _relative(path: str, out_dir) -> str:
+    try:
+        return os.path.relpath(Path(path).resolve(), Path(out_dir).resolve())
+    except ValueError:  # another drive (Windows)
+        return Path(path).name
+
+
+def _summary(problem, settings, values, ev, outcome, cd_used, out_dir) -> dict[str, Any]:
     r = outcome.result if outcome is not None else None
     adm = problem.admissibility(values) if values is not None else None
+    fp = settings.fingerprint()
+    for key in ("design", "study"):  # relative to the output directory: no machine's path in the record
+        fp[key] = _relative(fp[key], out_dir)
     return {
-        "design": str(settings.design), "study": str(settings.study), "settings": settings.fingerprint(),
+        "design": fp["design"], "study": fp["study"], "settings": fp,
         "names": list(problem.names), "initial": problem.initial.tolist(),
         "tuned": None if values is None else np.asarray(values).tolist(),
         "before": None if outcome is None else outcome.initial_evaluation,
