@@ -95,7 +95,8 @@ def _comment(settings, problem, values, ev, outcome, cd_used, measured) -> str:
     elif cd_used is not None:
         lines.append(f"C_d used: {float(cd_used):.4g}")
     else:
-        lines.append("C_d used: the design's disturbance_rate_bound")
+        cd = problem.admissibility(values).disturbance_rate_bound  # the design's, per channel
+        lines.append("C_d used: the design's disturbance_rate_bound: " + ", ".join(f"{k} {v:.4g}" for k, v in sorted(cd.items())))
     if measured is not None and hasattr(measured, "to_text"):
         lines += ["C_d measured in the study (design's own gains): " + ln for ln in measured.to_text().splitlines()]
     r = outcome.result if outcome is not None else None
