@@ -253,7 +253,7 @@ def tune_design(
         files = write_outputs(problem, settings, values, ev, out, draft=True, cd_used=cd_used, measured=measured)
         tuned = load_design(files["design"], airframe=problem.study.airframe)
         ver = verify(tuned, problem.study.scenario)
-        if True:
+        if ver.passed:
             best, best_eval, verification = values, ev, ver
             break
         rejected.append({"values": values.tolist(), "objective": ev.objective,
