@@ -212,10 +212,22 @@ def test_cli_codegen_single_states_its_measured_error(tmp_path, capsys):
     scenario by default) and states the bound in the README; exit 0."""
     from workbench.cli import main
 
+    import yaml
+
+    spec = yaml.safe_load((PAPER / "study.yaml").read_text())  # the paper study, 5 s of it (time)
+    spec["airframe"] = str((PAPER / spec["airframe"]).resolve())
+    spec["designs"] = [str(PAPER / "pp.yaml")]
+    spec["published"]["rms_position_error"] = {"pp": spec["published"]["rms_position_error"]["pp"]}
+    spec["scenario"]["duration"] = 5.0
+    spec["metrics"]["window_start"] = 2.0
+    short = tmp_path / "study.yaml"
+    short.write_text(yaml.safe_dump(spec, sort_keys=False))
     out = tmp_path / "pp"
-    assert main(["codegen", str(PAPER / "pp.yaml"), "--precision", "single", "--replay-only", "-o", str(out)]) == 0
+    assert main(["codegen", str(PAPER / "pp.yaml"), "--precision", "single", "--replay-only", "--study", str(short),
+                 "-o", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "single vs double precision: pp, the paper scenario" in text and "stated bound (rad)" in text
+    assert "single vs double precision: pp, the study jiang2019_table2, 5000 samples" in text
+    assert "stated bound (rad)" in text
     desc = json.loads((out / "pp.json").read_text())
     assert desc["precision"] == "single" and desc["precision_error"]["closed_loop_max_du"] is None
     assert all(0 < v < 1e-4 for v in desc["precision_error"]["bound"].values())
@@ -260,11 +272,12 @@ def test_single_pp_matches_double_on_replay(generated, study):
     assert np.all(du > 0), "single and double are different arithmetic: an exact match means double was built"
 
 
-def _bound_holds_elsewhere(design, res, study, *, closed_loop):
+def _bound_holds_elsewhere(design, res, study, *, closed_loop, scenario=None):
     """Measure on the study (REALISATIONS wind seeds), state it, and check it on a wind
-    realisation it was not measured on."""
-    report = measure_precision(design, study.scenario, window_start=study.window_start, label="the paper study",
-                               closed_loop=closed_loop)
+    realisation it was not measured on (``scenario``: the study's, or a shortened one)."""
+    scenario = study.scenario if scenario is None else scenario
+    report = measure_precision(design, scenario, window_start=min(study.window_start, scenario.duration / 2),
+                               label="the paper study", closed_loop=closed_loop)
     stated = attach_precision(res, report)
     readme = stated.files["readme"].read_text()
     manifest = json.loads(stated.files["manifest"].read_text())
@@ -276,7 +289,7 @@ def _bound_holds_elsewhere(design, res, study, *, closed_loop):
                                                                                         report.closed_loop_max_du)
     assert np.all(bound >= BOUND_FACTOR * worst)
     assert list(report.replay_seeds) == [study.scenario.seed + k for k in range(REALISATIONS)]
-    other = dataclasses.replace(study.scenario, seed=study.scenario.seed + REALISATIONS)  # not among the measured
+    other = dataclasses.replace(scenario, seed=scenario.seed + REALISATIONS)  # not among the measured
     c = load_c(build_c(res.out_dir))
     vec = record_vectors(design, other)
     u, _, _ = replay_c(c, vec.meas, vec.ref)
@@ -287,10 +300,13 @@ def _bound_holds_elsewhere(design, res, study, *, closed_loop):
 
 
 def test_stated_bound_holds_on_another_wind_pp_output_ism(generated, study):
-    """The paper's method (Sec. 4.1.3): the bound measured on the study's wind (replay)
-    holds on another wind seed, and it is stated in the README and the manifest."""
+    """The paper's method (Sec. 4.1.3): the bound measured on the study's wind (replay; the
+    first 12 s, past the reference's switch at 7 s, for time: the whole 30 s of every design
+    is the slow test below) holds on another wind seed, and it is stated in the README and
+    the manifest."""
     design, res = generated("pp_output_ism", "single")
-    _bound_holds_elsewhere(design, res, study, closed_loop=False)
+    _bound_holds_elsewhere(design, res, study, closed_loop=False,
+                           scenario=dataclasses.replace(study.scenario, duration=12.0))
 
 
 @pytest.mark.slow
