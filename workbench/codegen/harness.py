@@ -40,7 +40,7 @@ import numpy as np
 
 from ..errors import CodegenError
 from .build import read_manifest
-from .cross import CORTEX_M4F, CrossBuild, cross_tool, parse_size, require_tool
+from .cross import CORTEX_M4F, CrossBuild, _run, cross_tool, parse_size, require_tool
 
 __all__ = [
     "BOARD",
@@ -113,16 +113,6 @@ def render_harness(desc: Mapping[str, Any], harness_dir: str | PathLike[str]) ->
     except jinja2.TemplateError as exc:
         raise CodegenError(f"PIL template {getattr(exc, 'name', '?')} failed to render: {exc}") from exc
     return files
-
-
-def _run(cmd: Sequence[str], cwd: Path, what: str) -> str:
-    try:
-        proc = subprocess.run(list(cmd), cwd=cwd, capture_output=True, text=True, check=False)
-    except OSError as exc:
-        raise CodegenError(f"cannot run {cmd[0]!r} in {cwd}: {exc.strerror or exc}") from exc
-    if proc.returncode != 0:
-        raise CodegenError(f"{what} failed in {cwd} (exit {proc.returncode}):\n  {' '.join(cmd)}\n{proc.stderr.strip()}")
-    return proc.stdout
 
 
 @dataclass(frozen=True)
