@@ -317,3 +317,15 @@ def test_stated_bound_holds_for_every_paper_design(generated, study, stem):
     design, res = generated(stem, "single")
     report = _bound_holds_elsewhere(design, res, study, closed_loop=True)
     assert report.closed_loop_max_du is not None and report.diverged_single == report.diverged_double
+
+
+def test_software_in_the_loop_of_a_controller_without_gains(generated, study):
+    """The simulator's loop runs any controller-shaped object (here the compiled single
+    library, SilController: no tunable gains, no ``tunable_names``), as the SIL measurement
+    needs; a regression of the tunable-gains loop (it asked every controller for its gains)
+    made every SIL run fail. 2 s of the paper study, closed loop against the Function."""
+    design, res = generated("pp", "single")
+    short = dataclasses.replace(study.scenario, duration=2.0)
+    report = measure_precision(design, short, window_start=1.0, closed_loop=True, realisations=1)
+    assert report.closed_loop_max_du is not None and np.all(report.closed_loop_max_du < 1e-4)
+    assert report.diverged_single == report.diverged_double is False

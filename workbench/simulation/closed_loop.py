@@ -137,7 +137,8 @@ class ClosedLoop:
     @property
     def _held(self) -> list[tuple[str, int]]:
         """The inputs held over a horizon, (name, size): ``plant`` (parametric), ``gains`` (tunable)."""
-        return [("plant", N_PLANT_PARAMETERS)] * self.parametric + [("gains", len(self.controller.tunable_names))] * self.tunable
+        held = [("plant", N_PLANT_PARAMETERS)] if self.parametric else []  # any controller-like object without gains
+        return held + ([("gains", len(self.controller.tunable_names))] if self.tunable else [])
 
     @property
     def _tag(self) -> str:  # the Functions' name suffix
