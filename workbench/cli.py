@@ -179,6 +179,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         design=str(args.design.resolve()), study=str(args.study.resolve()), n_samples=args.samples, seed=args.seed,
         budget=args.budget, disturbance_rate_bound=cd, margin=args.margin,
         weights=Weights(yaw=args.yaw_weight, actuation=args.actuation_weight), popsize=args.popsize,
+        nominal=args.nominal,
     )
     try:
         outcome = tune_design(settings, args.output, workers=args.workers, scheduler=args.scheduler,
@@ -317,6 +318,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--yaw-weight", type=float, default=1.0, help="m per rad of windowed RMS yaw error in J (default 1)")
     p.add_argument("--actuation-weight", type=float, default=1e-3, help="m per unit of actuator usage in J (default 1e-3)")
     p.add_argument("--popsize", type=int, help="CMA-ES population (default: CMA's)")
+    p.add_argument("--nominal", action="store_true", help="also tune the nominal design's poles (pole_placement) or "
+                   "Q and R (lqr) within x/10 of the file's: each candidate runs verify first, then compiles its loop")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_tune)
 

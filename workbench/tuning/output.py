@@ -27,6 +27,7 @@ import numpy as np
 import yaml
 
 from ..errors import ConfigError
+from .nominal import apply_nominal, nominal_names
 from .problem import REFERENCE_RATE
 
 __all__ = ["tuned_spec", "write_outputs"]
@@ -57,7 +58,11 @@ def tuned_spec(design_file: str | os.PathLike, names, values, *, out_dir, airfra
         raise ConfigError(f"cannot read the design file: {exc}", file=str(src)) from exc
     spec["name"] = f"{spec['name']}_tuned"
     desc = spec.get("description") or ""
-    spec["description"] = (desc + "; " if desc else "") + "sliding-law gains tuned by workbench tune"
+    knobs = nominal_names(names)  # --nominal: the poles or LQR weights too
+    spec["description"] = (desc + "; " if desc else "") + "sliding-law gains " + (
+        "and nominal " + ("poles" if any(".poles[" in n for n in knobs) else "weights") + " " if knobs else "") + (
+        "tuned by workbench tune")
+    spec = apply_nominal(spec, names, values)
     if airframe_source:
         spec["airframe"] = os.path.relpath(Path(airframe_source).resolve(), Path(out_dir).resolve())
     for prefix in ("position", "yaw"):
@@ -108,7 +113,14 @@ def _comment(settings, problem, values, ev, outcome, cd_used, measured) -> str:
         lines.append("Before (the design's gains): " + _terms_text(before))
     if ev is not None:
         lines.append("After (these gains):         " + _terms_text(ev.info if hasattr(ev, "info") else ev))
-    lines.append("Gains: " + ", ".join(f"{n} = {v:.6g}" for n, v in zip(problem.names, values, strict=True)))
+    knobs = nominal_names(problem.names)
+    lines.append("Gains: " + ", ".join(f"{n} = {v:.6g}" for n, v in zip(problem.names, values, strict=True)
+                                       if n not in knobs))
+    if knobs:  # --nominal
+        lines.append("The nominal was tuned too (--nominal" + ("; a pole knob is the magnitude, pole i = -value"
+                                                            if any(".poles[" in n for n in knobs) else "") + "): "
+                     + ", ".join(f"{n} = {v:.6g} (was {v0:.6g})" for n, v, v0 in
+                                 zip(problem.names, values, problem.initial, strict=True) if n in knobs))
     if outcome is not None and outcome.verification is not None:
         v = outcome.verification
         lines.append(f"workbench verify in the study's scenario: {'PASS' if v.passed else 'FAIL'} "

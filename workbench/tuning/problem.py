@@ -24,6 +24,11 @@ Sec. 4.1.5). It is judged in three steps, cheapest first, and stops at the first
    (:class:`Weights`): the penalty breaks ties between equally accurate gains in favour of
    the calmer actuators and is small against centimetres of error.
 
+With ``--nominal`` (:mod:`workbench.tuning.nominal`) a candidate also moves the nominal design
+(poles, LQR weights): its :class:`TuningProblem` has that design and a ``gate``, the whole of
+``verify`` on the candidate, run between steps 1 and 2 (stage ``verify``), and its loop is
+compiled for that design.
+
 The sampled-loop stability and margins of the realism issue (``verify``'s loop checks) do not
 depend on the second-order law's gains: its sign-law states are removed from the
 linearisation at hover (:meth:`workbench.simulation.linear.LoopLinearization.without`), so they
@@ -107,6 +112,10 @@ class TuningProblem:
     weights: Weights
     rate_limits: np.ndarray
     cache_dir: str | None = None
+    #: ``--nominal`` (:mod:`workbench.tuning.nominal`): ``gate(gains) -> {constraint: violation}``, run
+    #: after the analytic checks and before any simulation (the whole of verify on the candidate's
+    #: design); a non-empty mapping makes the candidate infeasible at stage ``verify``.
+    gate: Any = None
     simulated: int = field(default=0, init=False)
 
     def admissibility(self, gains):
@@ -140,7 +149,8 @@ class TuningProblem:
         Keys: ``feasible``, ``objective`` (mean J, inf when infeasible), ``stage`` at which it
         was decided (``admissibility``, ``simulation``, ``done``), ``constraints`` (name ->
         violation, 0 when satisfied), ``terms`` (mean e_P, e_psi, usage) and ``runs``
-        (per scenario: label, J, actuation, diverged).
+        (per scenario: label, J, actuation, diverged). With a ``gate`` the stage ``verify``
+        comes between ``admissibility`` and ``simulation``.
         """
         gains = np.asarray(gains, dtype=float)
         adm = self.admissibility(gains)
@@ -148,8 +158,13 @@ class TuningProblem:
         if not adm.ok and not simulate_inadmissible:
             return {"feasible": False, "objective": math.inf, "stage": "admissibility",
                     "constraints": constraints, "violation": float(adm.worst_violation), "terms": {}, "runs": []}
+        gated = {} if self.gate is None else dict(self.gate(gains))
+        constraints.update(gated)
+        if gated and not simulate_inadmissible:
+            return {"feasible": False, "objective": math.inf, "stage": "verify", "constraints": constraints,
+                    "violation": float(sum(gated.values())), "terms": {}, "runs": []}
         runs, terms = [], []
-        violation = 0.0
+        violation = float(sum(gated.values()))
         for case in self.cases:
             res, m = self.simulate(gains, case)
             t = objective_terms(res, m, self.weights, self.rate_limits)
@@ -168,7 +183,8 @@ class TuningProblem:
                         "violation": violation, "terms": _mean_terms(terms), "runs": runs}
         mean = _mean_terms(terms)
         if not adm.ok or violation > 0:
-            return {"feasible": False, "objective": math.inf, "stage": "admissibility" if not adm.ok else "simulation",
+            stage = "admissibility" if not adm.ok else ("verify" if gated else "simulation")
+            return {"feasible": False, "objective": math.inf, "stage": stage,
                     "constraints": constraints, "violation": float(adm.worst_violation) + violation, "terms": mean,
                     "runs": runs}
         return {"feasible": True, "objective": mean["J"], "stage": "done", "constraints": constraints,

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ..config import read_yaml_file
 from ..errors import ConfigError
 from ..campaign.sampling import draw_sample
 from ..design import load_design
@@ -29,6 +30,7 @@ from ..simulation import ClosedLoop
 from ..study import load_study
 from ..verification import verify
 from .admissible import disturbance_rate, gain_layout
+from .nominal import NominalProblem, nominal_layout
 from .optimizer import Evaluation, Parameter, SearchSpace, dask_map, local_map, tqdm_progress, tune
 from .output import write_outputs
 from .problem import REFERENCE_RATE, ScenarioCase, TuningProblem, Weights
@@ -61,6 +63,10 @@ class TuningSettings:
     lower_factor, upper_factor : float
         The search box of each gain: [value / lower_factor, value * upper_factor] of the
         design's value, searched in log scale.
+    nominal : bool
+        Also search the nominal design's knobs (poles or LQR weights,
+        :mod:`workbench.tuning.nominal`): every candidate builds its design, runs the whole of
+        verify on it before simulating, and compiles its own loop.
     """
 
     design: str
@@ -74,6 +80,7 @@ class TuningSettings:
     popsize: int | None = None
     lower_factor: float = 100.0
     upper_factor: float = 100.0
+    nominal: bool = False
 
     def fingerprint(self) -> dict:
         d = dataclasses.asdict(self)
@@ -82,8 +89,9 @@ class TuningSettings:
 
 
 # ----------------------------------------------------------------------------- the problem
-def build_problem(settings: TuningSettings, *, cache_dir=None) -> TuningProblem:
-    """The :class:`TuningProblem` of ``settings`` (loads the files, builds the loop).
+def build_problem(settings: TuningSettings, *, cache_dir=None) -> TuningProblem | NominalProblem:
+    """The :class:`TuningProblem` of ``settings`` (loads the files, builds the loop); with
+    ``settings.nominal`` the :class:`~workbench.tuning.nominal.NominalProblem` around it.
 
     Raises
     ------
@@ -98,6 +106,8 @@ def build_problem(settings: TuningSettings, *, cache_dir=None) -> TuningProblem:
         raise ConfigError("the design has no tunable sliding-law gain (alpha, beta, rho, epsilon): "
                           "expected an ISM design", file=str(settings.design))
     names = tuple(s.name for s in layout)
+    spec = read_yaml_file(settings.design, "design") if settings.nominal else None
+    knobs = nominal_layout(spec, source=str(settings.design)) if settings.nominal else ()  # hinf: refused here
     initial = np.array([s.value for s in layout], dtype=float)
     cases = [ScenarioCase("nominal", study.scenario, None, None)]
     if settings.n_samples:
@@ -118,10 +128,13 @@ def build_problem(settings: TuningSettings, *, cache_dir=None) -> TuningProblem:
     cd = settings.disturbance_rate_bound
     if isinstance(cd, str) and cd == "design":
         cd = None
-    return TuningProblem(design=design, study=study, names=names, initial=initial, cases=tuple(cases),
-                         loops={"base": base}, disturbance_rate_bound=cd, margin=float(settings.margin),
-                         weights=settings.weights, rate_limits=rates,
-                         cache_dir=None if cache_dir is None else str(cache_dir))
+    problem = TuningProblem(design=design, study=study, names=names, initial=initial, cases=tuple(cases),
+                            loops={"base": base}, disturbance_rate_bound=cd, margin=float(settings.margin),
+                            weights=settings.weights, rate_limits=rates,
+                            cache_dir=None if cache_dir is None else str(cache_dir))
+    if not settings.nominal:
+        return problem
+    return NominalProblem(base=problem, spec=spec, knobs=knobs, source=str(settings.design))
 
 
 _PROBLEMS: dict = {}
@@ -201,8 +214,8 @@ def tune_design(
     """
     t_start = time.perf_counter()
     out = Path(out_dir)
+    problem = _problem(settings, cache_dir)  # bad input (say --nominal on hinf) raises before anything is written
     out.mkdir(parents=True, exist_ok=True)
-    problem = _problem(settings, cache_dir)
     measured = None
     cd_used = problem.disturbance_rate_bound
     if isinstance(settings.disturbance_rate_bound, str) and settings.disturbance_rate_bound == "measured":
@@ -212,8 +225,10 @@ def tune_design(
         settings = dataclasses.replace(settings, disturbance_rate_bound=_json_cd(cd_used))
         _PROBLEMS.clear()
         _PROBLEMS[(settings, None if cache_dir is None else str(cache_dir))] = problem
+    gains = getattr(problem, "base", problem)  # the sliding gains (with --nominal, the knobs follow)
     params = [Parameter(n, v / settings.lower_factor, v * settings.upper_factor, v, log=True)
-              for n, v in zip(problem.names, problem.initial, strict=True)]
+              for n, v in zip(gains.names, gains.initial, strict=True)]
+    params += [Parameter(k.name, k.lower, k.upper, k.value, log=k.log) for k in getattr(problem, "knobs", ())]
     space = SearchSpace(params)
     initial_eval = _jsonable(problem.evaluate(problem.initial, simulate_inadmissible=True))
     n_workers = max(1, int(workers or os.cpu_count() or 1))
