@@ -2,9 +2,10 @@
 # under the wind of Sec. 4, Eq. (37) uncertainty, flapping) with the output-ISM designs at
 # the paper's sliding gains (alpha = beta = 2, which violate Theorem 1) beside the gains
 # `workbench tune` found in this study (tuned/ideal/*: each file states its objective,
-# constraints, optimiser, seed and metrics; they pass workbench verify). PP + output ISM has
-# no tuned file: its pole-placement nominal fails the lateral phase margin (35.9 deg < 45)
-# whatever its sliding gains (docs/tuning.md). Paths are relative to this file.
+# constraints, optimiser, seed and metrics; they pass workbench verify). PP + output ISM's
+# tuned file also retunes its poles (`workbench tune --nominal`): with the paper's poles its
+# nominal loop fails the lateral phase margin (35.9 deg < 45) whatever its sliding gains
+# (docs/tuning.md). Paths are relative to this file.
 name: jiang2019_tuned
 description: "Sec. 4 figure-8: output ISM at the paper's sliding gains against the gains workbench tune certified"
 airframe: ../../models/jiang2019.yaml
@@ -15,6 +16,7 @@ designs:
   - hinf_output_ism.yaml
   - tuned/ideal/hinf_output_ism/hinf_output_ism_tuned.yaml
   - pp_output_ism.yaml
+  - tuned/ideal/pp_output_ism/pp_output_ism_tuned.yaml
 
 scenario:
   duration: 30.0          # s; as study.yaml
