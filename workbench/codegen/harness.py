@@ -41,6 +41,7 @@ import numpy as np
 from ..errors import CodegenError
 from .build import read_manifest
 from .cross import CORTEX_M4F, CrossBuild, _run, cross_tool, parse_size, require_tool
+from .vectors import read_file_header
 
 __all__ = [
     "BOARD",
@@ -216,13 +217,7 @@ class Ticks:
 def read_ticks(path: str | PathLike[str], n_samples: int) -> Ticks:
     """Read the ticks file a harness wrote (layout: ``templates/pil/harness.c.j2``)."""
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise CodegenError(f"cannot read the ticks {path}: {exc.strerror or exc}") from exc
-    if len(data) < 20:
-        raise CodegenError(f"{path}: expected a header of 20 bytes, found {len(data)} bytes")
-    magic, version, n, n_cal, _reload = struct.unpack("<5I", data[:20])
+    data, (magic, version, n, n_cal, _reload) = read_file_header(path, "ticks")
     expected = 20 + 8 * n_cal + 4 * n + 8
     if magic != _TICKS_MAGIC or version != 1 or n != n_samples or len(data) != expected:
         raise CodegenError(f"{path}: expected a ticks file (magic {_TICKS_MAGIC:#x}, version 1, {n_samples} samples, "

@@ -28,7 +28,7 @@ from ..errors import CodegenError
 from ..model.linearization import REF_SIZE
 from ..simulation import ClosedLoop
 
-__all__ = ["INPUT_MAGIC", "OUTPUT_MAGIC", "TestVectors", "read_outputs", "record_vectors", "replay"]
+__all__ = ["INPUT_MAGIC", "OUTPUT_MAGIC", "TestVectors", "read_file_header", "read_outputs", "record_vectors", "replay"]
 
 #: First word of an input file ("WBIN") and of an output file ("WBOU"), little endian.
 INPUT_MAGIC = 0x4E494257
@@ -84,6 +84,17 @@ class TestVectors:
         return path
 
 
+def read_file_header(path: Path, what: str) -> tuple[bytes, tuple[int, ...]]:
+    """The bytes of a harness file and its header of five little-endian ``uint32``."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise CodegenError(f"cannot read the {what} {path}: {exc.strerror or exc}") from exc
+    if len(data) < 20:
+        raise CodegenError(f"{path}: expected a header of 20 bytes, found {len(data)} bytes")
+    return data, struct.unpack("<5I", data[:20])
+
+
 def read_outputs(path: str | PathLike[str], n_u: int, n_state: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Read a harness's output file: ``(u (N, n_u), state (N, n_state), status (N,))``.
 
@@ -92,13 +103,7 @@ def read_outputs(path: str | PathLike[str], n_u: int, n_state: int) -> tuple[np.
     doubles (whatever the controller's precision; a float is widened exactly).
     """
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise CodegenError(f"cannot read the outputs {path}: {exc.strerror or exc}") from exc
-    if len(data) < 20:
-        raise CodegenError(f"{path}: expected a header of 20 bytes, found {len(data)} bytes")
-    magic, version, n, nu, nx = struct.unpack("<5I", data[:20])
+    data, (magic, version, n, nu, nx) = read_file_header(path, "outputs")
     if magic != OUTPUT_MAGIC or version != _VERSION or (nu, nx) != (n_u, n_state):
         raise CodegenError(f"{path}: expected an output file (magic {OUTPUT_MAGIC:#x}, version {_VERSION}, "
                            f"{n_u} commands, {n_state} states), found ({magic:#x}, {version}, {nu}, {nx})")
