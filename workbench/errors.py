@@ -18,6 +18,8 @@ __all__ = [
     "SynthesisError",
     "SimulationError",
     "CodegenError",
+    "LogError",
+    "IdentificationError",
 ]
 
 
@@ -90,3 +92,16 @@ class SimulationError(WorkbenchError, RuntimeError):
 
 class CodegenError(WorkbenchError, RuntimeError):
     """C code generation or compilation failed."""
+
+
+class LogError(WorkbenchError, ValueError):
+    """A flight log cannot be used for identification: unreadable, a missing topic or column,
+    time that is not monotonic, NaN gaps, too short, or inputs that excite nothing.
+
+    ``file`` is the log, ``key`` the field (a column, or ``topic.field`` of a ULog).
+    """
+
+
+class IdentificationError(WorkbenchError, RuntimeError):
+    """A parameter estimation failed (the optimiser did not converge, a singular Fisher
+    information where intervals are asked for)."""
