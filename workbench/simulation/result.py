@@ -25,6 +25,7 @@ from ..notebook import html_fields
 from .metrics import compute_metrics
 
 __all__ = [
+    "MEAS_NAMES",
     "REF_NAMES",
     "SimResult",
     "column_unit",
@@ -40,14 +41,19 @@ _LAYOUT_UNITS = {
     **dict(zip(sig.REFERENCE.names, sig.REFERENCE.units)),
     **{f"u_{n}": u for n, u in zip(sig.COMMAND.names, sig.COMMAND.units)},
     **dict(zip(sig.WIND.names, sig.WIND.units)),
+    **{f"meas_{n}": u for n, u in zip(sig.MEASUREMENT.names, sig.MEASUREMENT.units)},
 }
+
+#: Column names of the measurement (:attr:`SimResult.measurement`, a run with a sensor model).
+MEAS_NAMES: tuple[str, ...] = tuple(f"meas_{n}" for n in sig.MEASUREMENT.names)
 
 
 def column_unit(name: str, *, position_degree: int = 4, yaw_degree: int = 2) -> str:
     """The unit of a column of :meth:`SimResult.to_dataframe` (and of the CSV of ``to_csv``).
 
     State, reference, command (``u_col`` ...) and wind columns take theirs from the
-    layouts of :mod:`workbench.signals`. The aux output (:func:`workbench.signals.aux_names`)
+    layouts of :mod:`workbench.signals`, the measurement columns (``meas_x`` ...) those of
+    the state they measure. The aux output (:func:`workbench.signals.aux_names`)
     is derived from its meaning: e_Pk is the (k-1)-th derivative of the position error, m/s^(k-1)
     (Eq. 12); e_psik that of the yaw error, rad/s^(k-1) (Eq. 16); u_P and u_psi are the
     virtual inputs of the chains, the ``position_degree``-th (4) derivative of position,
@@ -231,10 +237,11 @@ class SimResult:
         pandas.DataFrame
             Index ``"t [s]"``; columns ``"x [m]"``, ..., ``"ref_x [m]"``, ...,
             ``"u_col [rad]"``, ..., the aux output (``"e_P1x [m]"``, ``"s_P[0] [-]"``, ...),
-            ``"wind_x [m/s]"``, ``"status [-]"``, ``"health [-]"`` and the controller state
-            (``"ctrl_T_m [N]"``, ...), in the order of :meth:`to_csv`; units from
-            :func:`column_unit`. Per-step columns (u, aux, wind, status, health) are NaN in
-            the last row.
+            ``"wind_x [m/s]"``, ``"status [-]"``, ``"health [-]"``, the controller state
+            (``"ctrl_T_m [N]"``, ...) and, for a run with a sensor model, the measurement
+            (``"meas_x [m]"``, ...), in the order of :meth:`to_csv`; units from
+            :func:`column_unit`. Per-step columns (u, aux, wind, status, health, meas) are NaN
+            in the last row.
         """
         # pandas is needed only here; importing it on first use keeps it out of every
         # simulation and campaign worker that never builds a frame
@@ -264,6 +271,9 @@ class SimResult:
         if self.controller_state is not None:
             names += [f"ctrl_{n}" for n in self.controller_state_names]
             blocks.append(self.controller_state)
+        if self.measurement is not None:
+            names += list(MEAS_NAMES)
+            blocks.append(self._per_step(self.measurement))
         return names, np.hstack(blocks)
 
     def column_units(self, names) -> list[str]:
@@ -290,15 +300,18 @@ class SimResult:
 
         The first line of the CSV is the header (column names as in :meth:`to_dataframe`,
         without units); every other line is one sample time. Per-step columns (u, aux, wind,
-        status, health: what was applied over ``[t_k, t_k+1)``) are empty (NaN) in the last
-        row, which has no step after it. ``pandas.read_csv(path)`` and the ``csv`` module
-        read it as it is; so does MATLAB's ``readtable``.
+        status, health: what was applied over ``[t_k, t_k+1)``; and ``meas_x`` ... ``meas_r``,
+        what the controller saw at ``t_k``, written only for a run with a sensor model,
+        :attr:`measurement`) are empty (NaN) in the last row, which has no step after it.
+        ``pandas.read_csv(path)`` and the ``csv`` module read it as it is; so does MATLAB's
+        ``readtable``.
 
         The sidecar ``<name>.json`` (the CSV's path with the suffix ``.json``) holds
         :meth:`metadata` (design, divergence, settings, timing), the ``csv`` file name, the
         ``every`` step, and per column its ``name``, ``unit`` (:func:`column_unit`) and, for
-        the state, reference, command and wind columns, its ``description`` from
-        :mod:`workbench.signals`. Non-finite numbers are written as ``null`` (strict JSON).
+        the state, reference, command, wind and measurement columns, its ``description``
+        from :mod:`workbench.signals` (``"measured <description>"`` for ``meas_*``).
+        Non-finite numbers are written as ``null`` (strict JSON).
 
         Returns
         -------
@@ -393,6 +406,8 @@ _DESCRIPTIONS = {
     **{n: m for n, _, m in sig.REFERENCE.entries},
     **{f"u_{n}": f"command {m}, held over [t_k, t_k+1)" for n, _, m in sig.COMMAND.entries},
     **{n: f"{m}, held over [t_k, t_k+1)" for n, _, m in sig.WIND.entries},
+    **{f"meas_{n}": f"measured {m}: what the controller saw at t_k (sensor model)"
+       for n, _, m in sig.MEASUREMENT.entries},
     "status": "controller status of the step from t_k (0 ok; -1 after the divergence sample)",
     "health": "simulator verdict of the step from t_k (0 healthy)",
 }
