@@ -19,6 +19,7 @@ derivatives.
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 
@@ -208,8 +209,8 @@ class _Callback(ca.Callback):
 
 
 def fit_output_error(model: OutputErrorModel, iv: Intervals, p_fixed: np.ndarray, scale: np.ndarray,
-                     nodes0: np.ndarray, xi0: np.ndarray, *, max_iter: int = 100, tol: float = 1e-10,
-                     print_level: int = 0) -> ShootingFit:
+                     nodes0: np.ndarray, xi0: np.ndarray, *, max_iter: int = 100, tol: float = 1e-9,
+                     print_level: int | None = None) -> ShootingFit:
     """Solve the multiple-shooting output-error problem from ``(nodes0, xi0)``.
 
     Raises
@@ -219,6 +220,8 @@ def fit_output_error(model: OutputErrorModel, iv: Intervals, p_fixed: np.ndarray
         defects at its answer exceed 1e-6 of the state's scale.
     """
     t0 = time.perf_counter()
+    if print_level is None:
+        print_level = int(os.environ.get("WORKBENCH_IPOPT_PRINT", "0") or 0)
     pb = _Problem(model, iv, p_fixed, scale)
     nv, ng = pb.nvar, pb.ng
     dense = ca.Sparsity.dense
@@ -266,7 +269,8 @@ def fit_output_error(model: OutputErrorModel, iv: Intervals, p_fixed: np.ndarray
         wrapped[key] = ca.Function(f"ident_{key}", ins, list(out) if isinstance(out, (list, tuple)) else [out],
                                    *names[key])
     opts = {"print_time": 0, "ipopt.print_level": print_level, "ipopt.sb": "yes", "ipopt.max_iter": max_iter,
-            "ipopt.tol": tol, "ipopt.acceptable_tol": 1e3 * tol, "ipopt.mu_strategy": "adaptive",
+            "ipopt.tol": tol, "ipopt.acceptable_tol": 1e4 * tol, "ipopt.acceptable_iter": 2,
+            "ipopt.mu_strategy": "adaptive",
             **wrapped}
     solver = ca.nlpsol("ident_ipopt", "ipopt", {"x": z, "p": p, "f": f_expr, "g": g_expr}, opts)
     z0 = np.concatenate([nodes0.ravel(), xi0])
