@@ -381,11 +381,16 @@ def test_ulog_time_and_nan_checks(tmp_path):
 
 def test_not_a_log(tmp_path):
     """Source: the error contract (file-level errors name the file, no key). A text file named
-    .ulg, binary bytes named .csv, a .txt, a missing file."""
+    .ulg, binary bytes named .csv, an empty file, a header without data (too short), a .txt,
+    a missing file, an unknown format argument (ConfigError, key format)."""
     (tmp_path / "text.ulg").write_text("t,x\n0,1\n")
     assert "not a ULog" in _error(lambda: read_log(tmp_path / "text.ulg"), tmp_path / "text.ulg", None)
     (tmp_path / "bin.csv").write_bytes(b"ULog\x01\x12\x35\x01\xff\xfe\x00\x81" * 20)
     assert "not a CSV" in _error(lambda: read_log(tmp_path / "bin.csv"), tmp_path / "bin.csv", None)
+    (tmp_path / "empty.csv").write_text("")
+    assert "the file is empty" in _error(lambda: read_log(tmp_path / "empty.csv"), tmp_path / "empty.csv", None)
+    (tmp_path / "header.csv").write_text(",".join(["t", *OUTPUT_NAMES, *INPUT_NAMES]) + "\n")
+    assert "too short: 0 samples" in _error(lambda: read_log(tmp_path / "header.csv"), tmp_path / "header.csv", "t")
     (tmp_path / "log.txt").write_text("x")
     assert "unknown kind of log" in _error(lambda: read_log(tmp_path / "log.txt"), tmp_path / "log.txt", None)
     assert "no such file" in _error(lambda: read_log(tmp_path / "none.csv"), tmp_path / "none.csv", None)
