@@ -458,3 +458,24 @@ def test_bad_ulog_mapping_is_a_config_error(tmp_path):
     m = ulog_mapping(tmp_path / "ok.yaml")
     assert m["inputs"]["scale"] == [0.2] * 4 and m["inputs"]["fields"][0] == "control[4]"
     assert m["attitude"] == DEFAULT_ULOG_MAPPING["attitude"]
+
+
+def test_docs_examples_are_accepted(tmp_path):
+    """Source: docs/identification.md#log-formats. The plain-CSV example's header (with its
+    units and an extra column) reads 300 samples built here, converted as the table says; the
+    YAML mapping example is a valid mapping."""
+    text = (ROOT / "docs" / "identification.md").read_text(encoding="utf-8")
+    header = next(line for line in text.splitlines() if line.startswith("t [ms],"))
+    yaml_example = text.split("```yaml\n", 1)[1].split("```", 1)[0]
+    names = [h.split(" [")[0] for h in header.split(",")]
+    s = _signals(T)
+    s.update(t=T, battery=np.full(T.size, 24.9))
+    deg = {"phi", "theta", "psi", "p", "q", "r", *INPUT_NAMES}
+    cols = {h: (s[n] * 1e3 if n == "t" else np.degrees(s[n]) if n in deg else s[n])
+            for h, n in zip(header.split(","), names)}
+    log = read_plain_csv(_write_plain(tmp_path / "example.csv", cols))
+    np.testing.assert_allclose(log.y, np.column_stack([s[n] for n in OUTPUT_NAMES]), rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(log.u, np.column_stack([s[n] for n in INPUT_NAMES]), rtol=1e-14, atol=1e-15)
+    (tmp_path / "mapping.yaml").write_text(yaml_example)
+    m = ulog_mapping(tmp_path / "mapping.yaml")
+    assert m["inputs"]["fields"][3] == "control[4]" and m["attitude"]["timestamp"] == "timestamp_sample"
