@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize_scalar
-from scipy.signal import savgol_filter
+from scipy.signal import lfilter, savgol_filter
 
 from ..model.helicopter import PARAMETER_NAMES
 from .log import FlightLog
@@ -50,12 +50,10 @@ class EquationErrorFit:
 def flapping_states(log: FlightLog, tau: float) -> np.ndarray:
     """``[dbar_lon, dbar_lat]`` of Eq. (38) driven by the logged cyclics and rates, from the
     steady state of the first sample, integrated exactly with the inputs held."""
-    a = np.exp(-np.diff(log.t) / tau)
+    a = float(np.exp(-log.sample_time / tau))  # a log is uniformly sampled
     drive = np.column_stack([log.u[:, 1] - tau * log.y[:, 10], log.u[:, 2] - tau * log.y[:, 9]])
-    out = np.empty((log.n_samples, 2))
-    out[0] = drive[0]
-    for k in range(log.n_samples - 1):
-        out[k + 1] = a[k] * out[k] + (1 - a[k]) * drive[k]
+    # b[k+1] = a b[k] + (1 - a) drive[k], b[0] = drive[0]
+    out, _ = lfilter([0.0, 1.0 - a], [1.0, -a], drive, axis=0, zi=drive[0][None, :])
     return out
 
 

@@ -175,33 +175,40 @@ class OutputErrorModel:
 
         ``D`` is ``DATA_ROWS x M``. ``S_end`` (14 x nz) is ``d x_end / d (node, xi)``; ``grad``
         (nz) and ``H`` (nz x nz, Gauss-Newton) are those of ``cost`` with respect to
-        ``(node, xi)``.
+        ``(node, xi)``. One sample is a single SX Function (the RK4 step, its Jacobians, the
+        sensitivity update and the upper triangle of the Gauss-Newton update as scalar
+        code: the compiler sees every structural zero), folded over the M samples.
         """
         nz, nth = self.nz, self.n_theta
-        sizes = self._acc_layout()
-        acc = ca.MX.sym("acc", sum(sizes))
-        d = ca.MX.sym("d", DATA_ROWS)
-        x, S, c, g, H, xi, pf, sc = ca.vertsplit(acc, list(np.cumsum((0,) + sizes)))
+        n_tri = nz * (nz + 1) // 2
+        sizes = (NX, NX * nz, 1, nz, n_tri, nth, _NP, nth)
+        acc = ca.SX.sym("acc", sum(sizes))
+        d = ca.SX.sym("d", DATA_ROWS)
+        x, S, c, g, Ht, xi, pf, sc = ca.vertsplit(acc, list(np.cumsum((0,) + sizes)))
         S = ca.reshape(S, NX, nz)
-        H = ca.reshape(H, nz, nz)
-        xn, A, B, r, w = self._step_sensitivity(x, xi, d, pf, sc)
+        p = self._parameters(xi, pf, sc)
+        xn = self.step(x, d[0:4], d[28], p)
+        A, B = ca.jacobian(xn, x), ca.jacobian(xn, xi)
+        r, w = d[4:16] - x[:NY], d[16:28]
         Sy = S[:NY, :]
         wr = w * r
-        c_next = c + 0.5 * ca.dot(r, wr)
-        g_next = g - ca.mtimes(Sy.T, wr)
-        H_next = H + ca.mtimes(Sy.T, ca.mtimes(ca.diag(w), Sy))
-        S_next = ca.mtimes(A, S) + ca.horzcat(ca.DM.zeros(NX, NX), B)
-        acc_next = ca.vertcat(xn, ca.vec(S_next), c_next, g_next, ca.vec(H_next), xi, pf, sc)
-        step = ca.Function("ident_acc", [acc, d], [acc_next])
-        fold = step.fold(self.M)
+        WS = Sy * ca.repmat(w, 1, nz)
+        rows, cols = ca.Sparsity.upper(nz).get_triplet()  # column-major, as the output below
+        H_inc = ca.vertcat(*[ca.dot(Sy[:, int(a)], WS[:, int(b)]) for a, b in zip(rows, cols)])
+        S_next = ca.horzcat(ca.mtimes(A, S[:, :NX]), ca.mtimes(A, S[:, NX:]) + B)
+        acc_next = ca.vertcat(xn, ca.vec(S_next), c + 0.5 * ca.dot(r, wr), g - ca.mtimes(Sy.T, wr), Ht + H_inc,
+                              xi, pf, sc)
+        fold = ca.Function("ident_acc", [acc, d], [acc_next]).fold(self.M)
         node, xi0 = ca.MX.sym("node", NX), ca.MX.sym("xi", nth)
         D = ca.MX.sym("D", DATA_ROWS, self.M)
         pf0, sc0 = ca.MX.sym("p_fixed", _NP), ca.MX.sym("scale", nth)
         S0 = ca.horzcat(ca.DM.eye(NX), ca.DM.zeros(NX, nth))
-        a0 = ca.vertcat(node, ca.vec(S0), 0, ca.DM.zeros(nz), ca.DM.zeros(nz * nz), xi0, pf0, sc0)
+        a0 = ca.vertcat(node, ca.vec(S0), 0, ca.DM.zeros(nz), ca.DM.zeros(n_tri), xi0, pf0, sc0)
         out = ca.vertsplit(fold(a0, D), list(np.cumsum((0,) + sizes)))
+        upper = ca.MX(ca.Sparsity.upper(nz), out[4])  # column-major nonzeros of the upper triangle
+        H = upper + ca.triu(upper, False).T
         fn = ca.Function(f"ident_interval_{nth}_{self.M}_{self.substeps}", [node, xi0, D, pf0, sc0],
-                         [out[0], ca.reshape(out[1], NX, nz), out[2], out[3], ca.reshape(out[4], nz, nz)],
+                         [out[0], ca.reshape(out[1], NX, nz), out[2], out[3], ca.densify(H)],
                          ["node", "xi", "D", "p_fixed", "scale"], ["x_end", "S_end", "cost", "grad", "H"])
         return self._ready(fn)
 
