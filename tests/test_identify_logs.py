@@ -454,7 +454,8 @@ def test_bad_ulog_mapping_is_a_config_error(tmp_path):
     _error(lambda: ulog_mapping({"inputs": {"scale": [1, 0, 1, 1]}}), None, "inputs.scale", ConfigError)
     (tmp_path / "m.yaml").write_text("inputs:\n  offset: [0, 0, 0]\n")
     _error(lambda: ulog_mapping(tmp_path / "m.yaml"), tmp_path / "m.yaml", "inputs.offset", ConfigError)
-    (tmp_path / "ok.yaml").write_text("inputs:\n  scale: 0.2\n  fields: ['control[4]', 'control[1]', 'control[2]', 'control[3]']\n")
+    fields = "['control[4]', 'control[1]', 'control[2]', 'control[3]']"
+    (tmp_path / "ok.yaml").write_text(f"inputs:\n  scale: 0.2\n  fields: {fields}\n")
     m = ulog_mapping(tmp_path / "ok.yaml")
     assert m["inputs"]["scale"] == [0.2] * 4 and m["inputs"]["fields"][0] == "control[4]"
     assert m["attitude"] == DEFAULT_ULOG_MAPPING["attitude"]

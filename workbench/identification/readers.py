@@ -378,7 +378,8 @@ def ulog_mapping(mapping: dict | _PathLike | None = None, *, file: str | None = 
         n = len(out[group]["fields"])
         for k, v in entries.items():
             if k not in out[group]:
-                raise ConfigError(f"unknown key; expected one of {', '.join(out[group])}", file=file, key=f"{group}.{k}")
+                raise ConfigError(f"unknown key; expected one of {', '.join(out[group])}", file=file,
+                                  key=f"{group}.{k}")
             v = [v] * n if k in ("scale", "offset") and _real(v) else v
             what, ok = _MAPPING_CHECKS[k]
             if not ok(v, n):
