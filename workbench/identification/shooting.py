@@ -38,7 +38,7 @@ from ..simulation.build_cache import compile_function
 from .log import FlightLog
 from .parameters import FreeParameter
 
-__all__ = ["NX", "NY", "DATA_ROWS", "OutputErrorModel", "Intervals", "cut_intervals"]
+__all__ = ["COMPILE_FLAGS", "NX", "NY", "DATA_ROWS", "OutputErrorModel", "Intervals", "cut_intervals"]
 
 #: Plant states with flapping (the identification always models Eq. 38).
 NX = 14
@@ -47,6 +47,11 @@ NY = 12
 #: Rows of the per-sample data: u (4), y (12), the weights (12, zero on padding), h (1).
 DATA_ROWS = 4 + NY + NY + 1
 _NP = len(PARAMETER_NAMES)
+#: Compiler flags of the identification's Functions: -O1 compiles the 45,000-instruction
+#: per-sample pass in a third of the time of -O2, and -fno-math-errno lets the compiler
+#: inline sin, cos and sqrt (measured: 10 s to compile, 22 us per sample, against 40 s and
+#: 36 us with -O2 alone; benchmarks/bench_identify.py).
+COMPILE_FLAGS = ("-O1", "-fno-math-errno")
 
 
 @dataclass(frozen=True)
@@ -239,7 +244,7 @@ class OutputErrorModel:
         return step.mapaccum("ident_sim", self.M, [0], [0])
 
     def _ready(self, fn: ca.Function) -> ca.Function:
-        fn = compile_function(fn, flags=("-O2",)).function if self.compiled else fn
+        fn = compile_function(fn, flags=COMPILE_FLAGS).function if self.compiled else fn
         return fn
 
     # ------------------------------------------------------------------ mapped over intervals
