@@ -111,14 +111,20 @@ def parameter_uncertainty(fit: ShootingFit, iv: Intervals, free: tuple[FreeParam
     """Covariance, intervals, correlations and warnings of the free parameters at ``fit``."""
     n = len(free)
     F, L = fisher_information(fit, iv, n)
-    Fxx, Fxt, Ftt = F[: NX * L, : NX * L], F[: NX * L, NX * L :], F[NX * L :, NX * L :]
-    schur = Ftt - Fxt.T @ np.linalg.pinv(Fxx, rcond=1e-14, hermitian=True) @ Fxt
-    schur = 0.5 * (schur + schur.T)
-    w, V = np.linalg.eigh(schur)
+    # Jacobi-scaled before the eigen-decomposition: the information of a long log's initial
+    # position grows like t^4 while that of a rotor derivative does not, and unscaled the
+    # spread of its eigenvalues would hide real information below the null threshold.
+    d = np.sqrt(np.maximum(np.diag(F), 0.0))
+    d = np.where(d > 0, d, 1.0)
+    Fs = F / np.outer(d, d)
+    w, V = np.linalg.eigh(0.5 * (Fs + Fs.T))
     null = w <= NULL_FRACTION * max(float(w.max()), 1e-300)
     inv_w = np.where(null, 0.0, 1.0 / np.where(null, 1.0, w))
-    cov_xi = (V * inv_w) @ V.T
-    undetermined = np.abs(V[:, null]).max(axis=1) > 1e-6 if null.any() else np.zeros(n, bool)
+    cov_all = ((V * inv_w) @ V.T) / np.outer(d, d)
+    ts = slice(NX * L, NX * L + n)
+    cov_xi = cov_all[ts, ts]
+    zero_info = np.diag(F)[ts] <= 0
+    undetermined = zero_info | (np.abs(V[ts][:, null]).max(axis=1) > 1e-3 if null.any() else zero_info)
     cov = cov_xi * np.outer(scale, scale)
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     se[undetermined] = np.inf
