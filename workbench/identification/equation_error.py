@@ -85,12 +85,22 @@ def _rotational(logs, p, free_names, tau, omega_dot):
         is_free = np.array([n in free_names for n in names])
         lhs = lhs_all[:, i] - regress[:, ~is_free] @ coef[~is_free]
         if is_free.any():
-            sol, *_ = np.linalg.lstsq(regress[:, is_free], lhs, rcond=None)
+            sol = _ridge(regress[:, is_free], lhs, coef[is_free])
             for n, v in zip(np.array(names)[is_free], sol):
                 p[_IDX[n]] = v
             lhs = lhs - regress[:, is_free] @ sol
         rows_res.append(lhs)
     return p, float(np.sqrt(np.mean(np.square(rows_res))))
+
+
+def _ridge(X: np.ndarray, y: np.ndarray, prior: np.ndarray) -> np.ndarray:
+    """Least squares of ``X b = y`` with a tiny pull towards ``prior`` (1e-9 of each
+    regressor's energy): a parameter whose regressor never moved (an input held at zero)
+    keeps its initial value instead of the minimum-norm zero."""
+    G = X.T @ X
+    lam = 1e-9 * np.maximum(np.diag(G), 1e-300) + 1e-300
+    lam = np.where(np.diag(G) > 1e-12 * max(float(np.max(np.diag(G))), 1e-300), lam, 1.0)
+    return np.linalg.solve(G + np.diag(lam), X.T @ y + lam * prior)
 
 
 def _rotation_e3(theta: np.ndarray) -> np.ndarray:
@@ -127,7 +137,7 @@ def equation_error(logs: list[FlightLog], p0: np.ndarray, free: tuple[FreeParame
         lhs = lhs - regress[n] * p[_IDX[n]]
     free_t = [n for n in regress if n in names]
     if free_t:
-        sol, *_ = np.linalg.lstsq(np.column_stack([regress[n] for n in free_t]), lhs, rcond=None)
+        sol = _ridge(np.column_stack([regress[n] for n in free_t]), lhs, np.array([p[_IDX[n]] for n in free_t]))
         for n, v in zip(free_t, sol):
             p[_IDX[n]] = v
         lhs = lhs - np.column_stack([regress[n] for n in free_t]) @ sol
