@@ -193,7 +193,7 @@ def test_no_import_circle():
 #: The stages in the order of the flow (docs/architecture.md#rules): a module may import its
 #: own stage and the ones before it, never one after it.
 STAGES = ("errors", "config", "signals", "lazy", "notebook", "model", "design", "simulation",
-          "verification", "study", "campaign", "report", "codegen", "cli")
+          "identification", "verification", "study", "campaign", "report", "codegen", "cli")
 
 
 def _stage(module: str) -> str | None:
