@@ -11,6 +11,8 @@ the plant, the disturbance and the controller::
 With the airframe's actuator model (servo states in ``x``) and the scenario's sensor model
 (``wind`` becomes ``exo`` = [wind, noise, read flags], a seventh output ``meas`` is what the
 controller saw, and ``x`` carries the loop's memory): :mod:`workbench.simulation.realism`.
+A loop built ``excited`` takes an excitation (4) after the wind in ``exo`` and adds it to
+the controller's command before the delay, the quantiser and the servos (docs/excitation.md).
 
 ``status`` is the controller's (0 ok, 1 T_m too small, 2 attitude singular); ``health`` is
 the simulator's verdict on sample k (:data:`HEALTH_CODES`). :attr:`ClosedLoop.step_expanded`
@@ -43,9 +45,9 @@ from .build_cache import CompiledFunction, compile_function
 from .disturbances import N_DISTURBANCE_PARAMETERS, LumpedDisturbance, lumped_disturbance_parametric
 from .health import HEALTH_CONTROLLER, HEALTH_OK, HEALTH_THRUST, state_check_function
 from .plant_vector import N_PLANT_PARAMETERS, plant_parameters
-from .realism import N_MEAS, LoopLayout, exogenous_samples, initial_memory, sense
+from .realism import N_EXCITATION, N_MEAS, LoopLayout, initial_memory, inject, run_inputs, sense
 from .result import SimResult
-from .rollout import BACKENDS, DEFAULT_CHUNK, _chunked, _python_loop, held_inputs, reference_samples, rollout_function
+from .rollout import BACKENDS, DEFAULT_CHUNK, _chunked, _python_loop, held_inputs, rollout_function
 from .scenario import Scenario
 from .sensors import SensorModel
 
@@ -88,6 +90,10 @@ class ClosedLoop:
         Make the controller's law numbers (``controller.tunable_names``) an input ``gains`` of
         every step and rollout, after ``plant`` (``Controller.step_tunable``): one compiled
         loop serves every candidate. Default ``controller.tunable_values()``: the baked loop.
+    excited : bool
+        Take an excitation (4 entries of ``exo`` after the wind) and add it to the command
+        (:attr:`Scenario.excitation`); False (default): the loop, its Functions and their
+        code are those of a loop without one.
 
     Notes
     -----
@@ -106,6 +112,7 @@ class ClosedLoop:
     actuators: ActuatorModel | None = None
     sensors: SensorModel = field(default_factory=SensorModel)
     tunable: bool = False
+    excited: bool = False
     _built: dict = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self):
@@ -126,7 +133,7 @@ class ClosedLoop:
             controller=controller, airframe=af, disturbance=scenario.lumped(af),
             flapping=scenario.flapping, substeps=scenario.substeps,
             divergence_bound=scenario.divergence_bound, parametric=parametric,
-            sensors=scenario.sensors, tunable=tunable,
+            sensors=scenario.sensors, tunable=tunable, excited=scenario.excitation is not None,
         )
 
     @cached_property
@@ -142,7 +149,7 @@ class ClosedLoop:
 
     @property
     def _tag(self) -> str:  # the Functions' name suffix
-        return "_parametric" * self.parametric + "_tunable" * self.tunable
+        return "_parametric" * self.parametric + "_tunable" * self.tunable + "_excited" * self.excited
 
     # ------------------------------------------------------------------ sizes
     @cached_property
@@ -170,8 +177,8 @@ class ClosedLoop:
 
     @property
     def n_exo(self) -> int:
-        """Entries of the per-sample input: the wind, plus noise and read flags with sensors."""
-        return len(sig.WIND) + (0 if self.sensors.is_ideal else N_MEAS + self.layout.n_held)
+        """Entries of the per-sample input: the wind, the excitation if excited, noise and read flags with sensors."""
+        return len(sig.WIND) + N_EXCITATION * self.excited + (0 if self.sensors.is_ideal else N_MEAS + self.layout.n_held)
 
     @property
     def sample_time(self) -> float:
@@ -252,16 +259,19 @@ class ClosedLoop:
         x = ca.MX.sym("x", lay.n_total)
         cs = ca.MX.sym("ctrl_state", nc)
         ref = ca.MX.sym("ref", REF_SIZE)
-        exo = ca.MX.sym("wind" if sens.is_ideal else "exo", self.n_exo)
-        wind = exo if sens.is_ideal else exo[0 : len(sig.WIND)]
+        nw, ne = len(sig.WIND), N_EXCITATION * self.excited
+        exo = ca.MX.sym("wind" if sens.is_ideal and not ne else "exo", self.n_exo)
+        wind = exo if sens.is_ideal and not ne else exo[0:nw]
         if sens.is_ideal:
             meas, memory_next = x[: sig.RIGID_STATE_SIZE], []
         else:
-            noise = exo[len(sig.WIND) : len(sig.WIND) + N_MEAS]
-            updates = exo[len(sig.WIND) + N_MEAS :]
+            noise = exo[nw + ne : nw + ne + N_MEAS]
+            updates = exo[nw + ne + N_MEAS :]
             meas, memory_next = sense(sens, lay, x, noise, updates)
         gains = [ca.MX.sym("gains", n) for name, n in self._held if name == "gains"]
         u, cs_next, aux, status = (self.controller.step_tunable if gains else self.controller.step)(cs, meas, ref, *gains)
+        if ne:  # the flight-test computer's sum: recorded as u_c, delayed, quantised, to the servos
+            u = inject(u, exo[nw : nw + ne], act.lower, act.upper)
         command = u if not lay.n_delay else x[lay.delayed_command]
         if lay.n_delay:
             memory_next.append(u)
@@ -385,6 +395,7 @@ class ClosedLoop:
             and scenario.substeps == self.substeps
             and scenario.divergence_bound == self.divergence_bound
             and scenario.sensors == self.sensors
+            and (scenario.excitation is not None) == self.excited
         )
         if self.parametric:  # the disturbance is an input
             return same
@@ -446,6 +457,9 @@ class ClosedLoop:
         """
         if backend not in BACKENDS:
             raise SimulationError(f"backend: expected one of {', '.join(BACKENDS)}, found {backend!r}")
+        if (scenario.excitation is not None) != self.excited:
+            raise SimulationError(f"the scenario has {'no' if self.excited else 'an'} excitation, this closed loop was "
+                                  f"built {'with' if self.excited else 'without'} one; build a new ClosedLoop")
         if not self.matches(scenario):
             raise SimulationError("the scenario's plant settings (flapping, substeps, divergence bound, "
                                   "uncertainty, sensors) differ from this closed loop's; build a new ClosedLoop")
@@ -453,26 +467,9 @@ class ClosedLoop:
         Ts = scenario.resolve_sample_time(self.sample_time)
         N = scenario.n_steps(Ts)
         t = np.arange(N + 1) * Ts
-        rkey = ("reference_samples", id(scenario.reference), N, Ts)
-        hit = self._built.get(rkey)
-        if hit is None or hit[0] is not scenario.reference:  # sample each reference once per horizon
-            refs = reference_samples(scenario.reference, t, memo=self._built)
-            refs.setflags(write=False)
-            self._built[rkey] = hit = (scenario.reference, refs)  # keeps the reference alive: id is stable
-        refs = hit[1]
-        memo, wkey = self._built.setdefault("wind_samples", {}), (scenario.wind, N, Ts, scenario.seed)
-        if (winds := memo.pop(wkey, None)) is None:  # the last 16 winds (a tuner repeats its scenarios)
-            winds = np.ascontiguousarray(scenario.wind.samples(N, Ts, scenario.seed), dtype=float)
-            winds.setflags(write=False)
-        memo[wkey] = winds
-        if len(memo) > 16:
-            memo.pop(next(iter(memo)))
-        if self.sensors.is_ideal:
-            exo = winds
-            x0, c0 = self.initial_state()
-        else:
-            exo = exogenous_samples(winds, self.sensors, self.layout)
-            x0, c0 = self.initial_state(exo[0, len(sig.WIND) : len(sig.WIND) + N_MEAS])
+        refs, winds, exo = run_inputs(scenario, t, Ts, self.sensors, self.layout, self.excited, self._built)
+        a = len(sig.WIND) + N_EXCITATION * self.excited  # the first noise entry of exo
+        x0, c0 = self.initial_state(None if self.sensors.is_ideal else exo[0, a : a + N_MEAS])
         extra = held_inputs(self, plant, gains)
         prepare = time.perf_counter() - t_prep
         t_build = time.perf_counter()

@@ -21,13 +21,16 @@ holds; the memory is the loop's bookkeeping and is dropped from results.
 
 The per-sample input ``exo`` of a loop with sensors::
 
-    exo = [wind (2) | bias + noise (12) | read flags of the held entries (one each)]
+    exo = [wind (2) | excitation (4, if any) | bias + noise (12) | read flags of the held entries (one each)]
 
 (:meth:`SensorModel.bias_vector`, :meth:`SensorModel.noise`, :meth:`SensorModel.updates`):
 the bias and the noise are data, so one built loop serves every sigma and bias (a
 campaign's perturbations); latency, hold and computation delay shape the loop's memory and
-are built in. An ideal-sensor loop takes the
-wind alone, as the paper's loop always did. One sample, in the order of the
+are built in. An ideal-sensor loop takes the wind alone, as the paper's loop always did,
+or ``[wind | excitation]``. The excitation (:attr:`Scenario.excitation
+<workbench.simulation.scenario.Scenario.excitation>`, rad about trim in command order) is
+there only in a loop built with ``excited=True``: it is added to the controller's command
+(docs/excitation.md), and being data, one built loop flies every sequence. One sample, in the order of the
 :mod:`workbench.simulation.sensors` docstring: read or hold, latency, control, delay, then
 quantise and integrate the plant with its servos over the sample.
 """
@@ -40,12 +43,15 @@ import casadi as ca
 import numpy as np
 
 from .. import signals as sig
+from .rollout import reference_samples
 from .sensors import SensorModel
 
-__all__ = ["LoopLayout", "exogenous_samples", "initial_memory", "sense"]
+__all__ = ["LoopLayout", "N_EXCITATION", "exogenous_samples", "initial_memory", "inject", "run_inputs", "sense"]
 
 #: Entries of the measurement (the rigid-body state, Assumption 2).
 N_MEAS = len(sig.MEASUREMENT)
+#: Entries of the excitation in ``exo`` (one per command), in a loop that has one.
+N_EXCITATION = len(sig.COMMAND)
 
 
 @dataclass(frozen=True)
@@ -167,9 +173,45 @@ def initial_memory(sensors: SensorModel, layout: LoopLayout, x0: np.ndarray, noi
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
-def exogenous_samples(winds: np.ndarray, sensors: SensorModel, layout: LoopLayout) -> np.ndarray:
-    """The ``exo`` input of every sample, (N, 14 + n_held): wind, sensor bias plus noise, the
-    read flags of the held entries."""
+def exogenous_samples(winds: np.ndarray, sensors: SensorModel, layout: LoopLayout,
+                      excitation: np.ndarray | None = None) -> np.ndarray:
+    """The ``exo`` input of every sample, (N, 2 [+ 4] [+ 12 + n_held]): wind, the excitation
+    (if given), and with sensors their bias plus noise and the read flags of the held entries."""
     N = winds.shape[0]
-    flags = sensors.updates(N)[:, list(layout.held)]
-    return np.ascontiguousarray(np.hstack([winds, sensors.bias_vector() + sensors.noise(N), flags]), dtype=float)
+    parts = [winds] + ([] if excitation is None else [excitation])
+    if not sensors.is_ideal:
+        parts += [sensors.bias_vector() + sensors.noise(N), sensors.updates(N)[:, list(layout.held)]]
+    return np.ascontiguousarray(np.hstack(parts), dtype=float)
+
+
+def inject(command, excitation, lower=None, upper=None):
+    """The command with the excitation added (both 4 x 1 CasADi), clipped to the amplitude
+    limits ``lower``, ``upper`` (4 numbers, or None): what the servos are asked for."""
+    total = command + excitation
+    return total if lower is None else ca.fmin(ca.fmax(total, ca.DM(lower)), ca.DM(upper))
+
+
+def run_inputs(scenario, t: np.ndarray, Ts: float, sensors: SensorModel, layout: LoopLayout, excited: bool,
+               memo: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(refs, winds, exo)`` of a run at the sample times ``t`` (N + 1 of them): the reference
+    at every ``t`` (sampled once per reference and horizon), the scenario's wind samples (the
+    last 16 kept: a tuner repeats its scenarios) and the loop's ``exo`` input, N rows each.
+    ``memo`` is the loop's dict of built things (read-only arrays are kept in it)."""
+    N = len(t) - 1
+    rkey = ("reference_samples", id(scenario.reference), N, Ts)
+    hit = memo.get(rkey)
+    if hit is None or hit[0] is not scenario.reference:  # sample each reference once per horizon
+        refs = reference_samples(scenario.reference, t, memo=memo)
+        refs.setflags(write=False)
+        memo[rkey] = hit = (scenario.reference, refs)  # keeps the reference alive: id is stable
+    winds_memo, wkey = memo.setdefault("wind_samples", {}), (scenario.wind, N, Ts, scenario.seed)
+    if (winds := winds_memo.pop(wkey, None)) is None:
+        winds = np.ascontiguousarray(scenario.wind.samples(N, Ts, scenario.seed), dtype=float)
+        winds.setflags(write=False)
+    winds_memo[wkey] = winds
+    if len(winds_memo) > 16:
+        winds_memo.pop(next(iter(winds_memo)))
+    if sensors.is_ideal and not excited:
+        return hit[1], winds, winds
+    excitation = scenario.excitation_samples(t[:N]) if excited else None
+    return hit[1], winds, exogenous_samples(winds, sensors, layout, excitation)

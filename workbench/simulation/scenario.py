@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,6 +19,9 @@ from ..signals import COMMAND, REFERENCE, STATE, WIND
 from .disturbances import UNCERTAINTIES, LumpedDisturbance, WindModel, delta_matrix
 from .references import figure_eight
 from .sensors import SensorModel
+
+if TYPE_CHECKING:  # the sequence's module imports this one
+    from ..identification.excitation import InputSequence
 
 __all__ = [
     "DEFAULT_MEMORY_LIMIT",
@@ -107,6 +110,12 @@ class Scenario:
         delay of the command (:mod:`workbench.simulation.sensors`, whose docstring gives the
         order of one sample). Default :class:`~workbench.simulation.sensors.SensorModel` ``()``:
         the paper's exact, undelayed state feedback (Assumption 2).
+    excitation : InputSequence or None
+        Identification inputs added to the controller's command at each sample, before the
+        servos (:class:`workbench.identification.excitation.InputSequence`, or any object
+        with its ``value_at(t) -> (len(t), 4)`` and ``summary()``); its values are data of the
+        loop's ``exo`` input (:mod:`workbench.simulation.realism`), so one built loop flies
+        every sequence. Default None: the controller's command alone.
     """
 
     reference: Any = None
@@ -121,6 +130,7 @@ class Scenario:
     divergence_bound: float = 100.0
     memory_limit: float | None = DEFAULT_MEMORY_LIMIT
     sensors: SensorModel = field(default_factory=SensorModel)
+    excitation: InputSequence | None = None
 
     def __post_init__(self):
         if self.reference is None:
@@ -157,6 +167,10 @@ class Scenario:
                                                             allow_none=True))
         if not isinstance(self.sensors, SensorModel):
             raise ConfigError(f"sensors: expected a SensorModel, found {type(self.sensors).__name__}")
+        exc = self.excitation
+        if exc is not None and not (callable(getattr(exc, "value_at", None)) and callable(getattr(exc, "summary", None))):
+            raise ConfigError(f"excitation: expected an InputSequence (workbench.identification.excitation) or None, "
+                              f"found {type(exc).__name__}")
 
     # ------------------------------------------------------------------ helpers
     def lumped(self, airframe: Airframe) -> LumpedDisturbance:
@@ -242,4 +256,15 @@ class Scenario:
         }
         if unc == "matrix":
             out["uncertainty_matrix"] = [list(r) for r in self.uncertainty]
+        if self.excitation is not None:  # stated only when there is one (results without it are unchanged)
+            out["excitation"] = self.excitation.summary()
         return out
+
+    def excitation_samples(self, t: np.ndarray) -> np.ndarray | None:
+        """The excitation at the sample times ``t`` (len(t), 4), rad, or None without one."""
+        if self.excitation is None:
+            return None
+        values = np.ascontiguousarray(self.excitation.value_at(np.asarray(t, dtype=float)), dtype=float)
+        if values.shape != (len(t), len(COMMAND)) or not np.all(np.isfinite(values)):
+            raise SimulationError(f"excitation: expected {len(t)} x {len(COMMAND)} finite values, found {values.shape}")
+        return values

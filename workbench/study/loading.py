@@ -22,6 +22,7 @@ import numpy as np
 from ..config import read_yaml_file, validate
 from ..design.spec import load_spec
 from ..errors import ConfigError
+from ..identification.excitation import InputSequence
 from ..model.airframe import Airframe, load_airframe
 from ..simulation import reference_checks as RC
 from ..simulation import references as R
@@ -102,6 +103,23 @@ def _sensors(spec, source: str) -> SensorModel:
         raise ConfigError(str(exc), file=source, key="scenario.sensors") from exc
 
 
+def _excitation(spec, base: Path, source: str, duration: float) -> InputSequence | None:
+    """``scenario.excitation``: its CSV read (relative to the study file) and shifted by
+    ``start``; it must end by the end of the run."""
+    if spec is None:
+        return None
+    try:
+        seq = InputSequence.from_csv(base / spec.file).shifted(spec.start)
+    except ConfigError as exc:
+        raise ConfigError(f"excitation file {spec.file!r} cannot be used: {exc}", file=source,
+                          key="scenario.excitation.file") from exc
+    if seq.end > duration * (1 + 1e-12):
+        raise ConfigError(f"expected the excitation to end by the end of the run ({duration:g} s), found it ending at "
+                          f"{seq.end:g} s (start {spec.start:g} s); lengthen scenario.duration or start it earlier",
+                          file=source, key="scenario.excitation.start")
+    return seq
+
+
 def study_from_spec(spec: StudySpec, *, base: str | PathLike[str] = ".", source: str = "<study>") -> Study:
     """Check a validated :class:`StudySpec` against the files it names; build the Study.
 
@@ -121,7 +139,9 @@ def study_from_spec(spec: StudySpec, *, base: str | PathLike[str] = ".", source:
         ``duration`` not a whole number of sample times (``scenario.duration``), a
         reference refused (``scenario.reference...``, e.g. an expression outside the
         whitelist), bad wind settings (``scenario.wind``), a published value for a design
-        not in the study (``published.rms_position_error.<name>``).
+        not in the study (``published.rms_position_error.<name>``), an excitation CSV
+        missing or invalid (``scenario.excitation.file``) or ending after the run
+        (``scenario.excitation.start``).
     """
     base = Path(base)
     try:
@@ -177,11 +197,13 @@ def study_from_spec(spec: StudySpec, *, base: str | PathLike[str] = ".", source:
     except ConfigError as exc:
         raise ConfigError(str(exc), file=source, key="scenario.wind") from exc
     sensors = _sensors(sc.sensors, source)
+    excitation = _excitation(sc.excitation, base, source, sc.duration)
     scenario = Scenario(
         reference=reference, duration=sc.duration, sample_time=sc.sample_time, substeps=sc.substeps,
         flapping=sc.flapping, uncertainty=sc.disturbances.uncertainty,
         uncertainty_seed=sc.disturbances.seed, wind=wind, seed=w.seed,
         divergence_bound=sc.divergence_bound, memory_limit=sc.memory_limit, sensors=sensors,
+        excitation=excitation,
     )
     _check_run(scenario, grids, airframe, source, allow_unflyable=sc.allow_unflyable)
     _check_realism(spec.montecarlo.realism, airframe, sensors, source)

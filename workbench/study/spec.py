@@ -18,7 +18,9 @@ Song 2019) names
   whose acceleration fails :func:`workbench.simulation.reference_checks.check_flyable`);
   ``sensors`` (per measured group ``position``, ``velocity``, ``attitude``, ``body_rates``:
   ``sigma``, ``bias``, ``latency``, ``every``; and ``computation_delay``, ``seed``: the
-  :class:`workbench.simulation.sensors.SensorModel`, ideal by default);
+  :class:`workbench.simulation.sensors.SensorModel`, ideal by default); ``excitation``
+  (``file``: a CSV of ``t, col, lon, lat, ped``, relative to the study file, ``start``: s it
+  is shifted by; added to the controller's command, docs/excitation.md);
 * ``metrics``: ``window_start`` of the post-transient RMS;
 * ``simulation``: ``backend`` (compiled | vm | python) and ``chunk``;
 * ``published``: values to compare with, e.g. Table 2's RMS per design name.
@@ -50,6 +52,7 @@ _SENSORS = defaults(SensorModel)
 
 __all__ = [
     "DisturbanceSpec",
+    "ExcitationSpec",
     "ExpressionsSpec",
     "FigureEightSpec",
     "HoverSpec",
@@ -192,6 +195,13 @@ class WindSpec(Frozen):
     seed: Seed = Field(default=0, description="seed of the wind samples, 0 <= seed < 2**63")
 
 
+class ExcitationSpec(Frozen):
+    """Identification inputs added to the controller's command (docs/excitation.md)."""
+
+    file: str = Field(description="CSV of columns t, col, lon, lat, ped (s, rad about trim), relative to this file")
+    start: NonNegativeReal = Field(default=0.0, description="s the sequence's times are shifted by")
+
+
 class ScenarioSpec(Frozen):
     """The simulated scenario (see the module docstring)."""
 
@@ -213,6 +223,7 @@ class ScenarioSpec(Frozen):
     disturbances: DisturbanceSpec = Field(default_factory=DisturbanceSpec)
     wind: WindSpec = Field(default_factory=WindSpec)
     sensors: SensorsSpec = Field(default_factory=SensorsSpec)
+    excitation: ExcitationSpec | None = None
 
 
 class MetricsSpec(Frozen):
