@@ -286,10 +286,10 @@ def _cmd_excite(args: argparse.Namespace) -> int:
     try:
         seq = excitation_sequence(airframe, inputs=tuple(n.strip() for n in args.inputs.split(",")), kind=args.kind,
                                   sample_time=0.01 if Ts is None else Ts, amplitude=amplitude)
-    except ConfigError as exc:
-        option = {"inputs": "--inputs", "kind": "--kind", "sample_time": "--sample-time"}.get(
-            exc.key, "--amplitude" if str(exc.key).startswith("amplitude") else exc.key)
-        raise exc.located(str(args.airframe), option) from None
+    except ConfigError as exc:  # named by the option, the airframe said
+        what = exc.key or exc.message.split(":")[0].split("[")[0]
+        option = {"inputs": "--inputs", "kind": "--kind", "sample_time": "--sample-time", "amplitude": "--amplitude"}
+        raise ConfigError(f"{exc.message} (airframe {args.airframe})", key=option.get(what, exc.key)) from None
     out = args.output
     made = not out.exists()
     out.mkdir(parents=True, exist_ok=True)

@@ -199,7 +199,7 @@ class InputSequence:
                               key="descriptions")
         t.setflags(write=False)
         u.setflags(write=False)
-        settings = json.loads(json.dumps(dict(self.settings)))  # plain data, a copy
+        settings = json.loads(json.dumps(dict(self.settings), default=lambda o: getattr(o, "tolist", lambda: str(o))()))
         for name, value in (("t", t), ("u", u), ("descriptions", d), ("settings", settings)):
             object.__setattr__(self, name, value)
 
