@@ -268,7 +268,8 @@ def fit_output_error(model: OutputErrorModel, iv: Intervals, p_fixed: np.ndarray
         out = cb(*ins)
         wrapped[key] = ca.Function(f"ident_{key}", ins, list(out) if isinstance(out, (list, tuple)) else [out],
                                    *names[key])
-    opts = {"print_time": 0, "ipopt.print_level": print_level, "ipopt.sb": "yes", "ipopt.max_iter": max_iter,
+    opts = {"print_time": 0, "show_eval_warnings": print_level > 0, "ipopt.print_level": print_level, "ipopt.sb": "yes",
+            "ipopt.max_iter": max_iter,
             "ipopt.tol": tol, "ipopt.acceptable_tol": 1e4 * tol, "ipopt.acceptable_iter": 2,
             "ipopt.mu_strategy": "adaptive",
             **wrapped}

@@ -287,9 +287,12 @@ def identify(logs: Sequence[FlightLog], airframe: Airframe, settings: Identifica
             p_fit[f.index] = scale[j] * fit.xi[j]
         new_sigma = _residual_sigma(model, fit, iv, p_fit, fit_logs)
         change = float(np.max(np.abs(np.log(new_sigma / sigma))))
+        # residuals at the floor everywhere: a noise-free log, whose optimum does not depend
+        # on the weights (a refit would only chase rounding errors)
+        noise_free = bool(np.all(new_sigma <= _floor(np.zeros(12), fit_logs) * (1 + 1e-9)))
         sigma, nodes, xi = new_sigma, fit.nodes, fit.xi
         iv = cut_intervals(fit_logs, 1.0 / sigma ** 2, M)
-        if change < np.log(1.1) or passes >= _MAX_PASSES:
+        if change < np.log(1.1) or noise_free or passes >= _MAX_PASSES:
             break
     timing["fit"] = time.perf_counter() - t0
 

@@ -16,6 +16,8 @@ _EXPORTS = {
     "compare": "comparison",
     "compare_side_by_side": "comparison",
     "side_by_side": "comparison",
+    "write_identification": "identification",
+    "write_identification_report": "identification",
     "write_robustness_report": "robustness",
     "write_side_by_side": "html",
     "write_study_report": "html",

@@ -27,7 +27,8 @@ from matplotlib.ticker import NullLocator
 
 from .. import signals as sig
 from ..errors import ConfigError
-from ..identification.output import EXCITATION_VARIANCE, excitation, file_name, free_text, warning_of
+from ..identification.output import (EXCITATION_VARIANCE, excitation, file_name, free_text, warning_of, write_airframe,
+                                     write_results_json)
 from ..identification.run import IdentificationResult
 from ..identification.uncertainty import CORRELATION_LIMIT
 from .environment import ENVIRONMENT, package_version
@@ -35,7 +36,7 @@ from .figures import figure_png
 from .paths import shown_path
 
 __all__ = ["FIGURES", "NOT_EXCITED", "fig_correlation", "fig_residual_psd", "fig_residuals", "fig_validation",
-           "noise_floor", "write_identification_report"]
+           "noise_floor", "write_identification", "write_identification_report"]
 
 #: What the fit table says beside the VAF of an output that did not move in the validation data.
 NOT_EXCITED = "not excited in the validation data"
@@ -306,3 +307,17 @@ def write_identification_report(result: IdentificationResult, directory: str | o
     finally:
         tmp.unlink(missing_ok=True)
     return index
+
+
+def write_identification(result: IdentificationResult, airframe_path: str | os.PathLike, *,
+                         report_dir: str | os.PathLike | None = None, generated: str | None = None) -> dict[str, Path]:
+    """Everything ``workbench identify`` writes: the identified airframe YAML at ``airframe_path``,
+    ``<stem>.identify.json`` beside it, and the HTML report in ``report_dir`` (default
+    ``<stem>_report/`` beside it). Returns the paths by role (``airframe``, ``json``, ``report``)."""
+    out = Path(airframe_path)
+    report_dir = out.with_name(f"{out.stem}_report") if report_dir is None else Path(report_dir)
+    return {
+        "airframe": write_airframe(result, out, generated=generated),
+        "json": write_results_json(result, out.with_name(f"{out.stem}.identify.json"), generated=generated),
+        "report": write_identification_report(result, report_dir, generated=generated),
+    }
