@@ -254,35 +254,25 @@ def _cmd_excite(args: argparse.Namespace) -> int:
     """Write OUT/excitation.csv and its settings (OUT/excitation.json); with --study also
     OUT/<stem>_excite.yaml, the study at hover in zero wind flying them. Exit 0 written, 2 bad
     input (checked before anything is written: existing outputs are left as they were)."""
-    import math
     import os
     import tempfile
 
     import yaml
 
-    from .config import read_yaml_file, validate
-    from .design.spec import load_spec
     from .identification.excitation import excitation_sequence
     from .model.airframe import load_airframe
-    from .study.loading import study_from_spec
-    from .study.spec import StudySpec
+    from .study.loading import excitation_study, study_sample_time
 
     airframe = load_airframe(args.airframe)
-    amplitude = None
-    if args.amplitude is not None:
-        try:
-            amplitude = (dict((k.strip(), float(v)) for k, v in (p.split("=") for p in args.amplitude.split(",")))
-                         if "=" in args.amplitude else float(args.amplitude))
-        except ValueError:
-            raise ConfigError(f"--amplitude: expected a number (rad) or name=rad pairs such as col=0.01,lon=0.02, "
-                              f"found {args.amplitude!r}") from None
-    if not (args.start >= 0 and math.isfinite(args.start)):
-        raise ConfigError(f"--start: expected a number of seconds >= 0, found {args.start!r}")
-    study = None if args.study is None else read_yaml_file(args.study, "study")
-    spec = None if study is None else validate(StudySpec, study, str(args.study))
-    Ts = args.sample_time
-    if Ts is None and spec is not None:  # the study's sample time, else its designs' shortest
-        Ts = spec.scenario.sample_time or min(load_spec(args.study.parent / d).sample_time for d in spec.designs)
+    try:
+        amplitude = None if args.amplitude is None else float(args.amplitude) if "=" not in args.amplitude else {
+            k.strip(): float(v) for k, v in (p.split("=") for p in args.amplitude.split(","))}
+    except ValueError:
+        raise ConfigError(f"expected a number (rad) or name=rad pairs such as col=0.01,lon=0.02, found "
+                          f"{args.amplitude!r}", key="--amplitude") from None
+    if not (args.start >= 0 and args.start < float("inf")):
+        raise ConfigError(f"expected a number of seconds >= 0, found {args.start!r}", key="--start")
+    Ts = args.sample_time if args.sample_time is not None or args.study is None else study_sample_time(args.study)
     try:
         seq = excitation_sequence(airframe, inputs=tuple(n.strip() for n in args.inputs.split(",")), kind=args.kind,
                                   sample_time=0.01 if Ts is None else Ts, amplitude=amplitude)
@@ -290,49 +280,31 @@ def _cmd_excite(args: argparse.Namespace) -> int:
         what = exc.key or exc.message.split(":")[0].split("[")[0]
         option = {"inputs": "--inputs", "kind": "--kind", "sample_time": "--sample-time", "amplitude": "--amplitude"}
         raise ConfigError(f"{exc.message} (airframe {args.airframe})", key=option.get(what, exc.key)) from None
-    out = args.output
-    made = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
-    target = None
-    if study is not None:  # a copy at hover in zero wind, paths relative to the new file
-        target = out / f"{args.study.stem}_excite.yaml"
-        base = args.study.parent
-
-        def rel(p):
-            return os.path.relpath(os.path.abspath(base / p), os.path.abspath(out))
-
-        copy = {k: v for k, v in study.items() if k != "published"}  # Table 2 is not this run's
-        copy |= {"name": f"{study.get('name', args.study.stem)}_excite", "description": f"{study.get('name')} at "
-                 "hover in zero wind, flying the identification inputs of excitation.csv (workbench excite)",
-                 "airframe": rel(study.get("airframe", "")), "designs": [rel(d) for d in study.get("designs") or []]}
-        sc = dict(copy.get("scenario") or {})
-        sc["reference"] = {"type": "hover", "position": [0.0, 0.0, 0.0], "psi": 0.0}
-        sc["wind"] = dict(sc.get("wind") or {}) | {"mean": [0.0, 0.0], "sigma": 0.0}
-        sc["duration"] = float(max(spec.scenario.duration, math.ceil(args.start + seq.end)))
-        copy["scenario"] = sc
-        with tempfile.TemporaryDirectory() as tmp:  # the copy checked against a CSV elsewhere
+    made = not args.output.exists()
+    args.output.mkdir(parents=True, exist_ok=True)
+    copy = None
+    if args.study is not None:  # the copy checked against the CSV in a temporary directory, before any write
+        with tempfile.TemporaryDirectory() as tmp:
             seq.to_csv(Path(tmp) / "excitation.csv")
-            sc["excitation"] = {"file": str(Path(tmp) / "excitation.csv"), "start": float(args.start)}
             try:
-                study_from_spec(validate(StudySpec, copy, str(target)), base=out, source=str(target))
+                copy, target = excitation_study(args.study, args.output, Path(tmp) / "excitation.csv", args.start)
             except ConfigError:
                 if made:
-                    out.rmdir()
+                    args.output.rmdir()
                 raise
-        sc["excitation"] = {"file": "excitation.csv", "start": float(args.start)}
-    seq.to_csv(out / "excitation.csv")
-    if study is not None and os.path.abspath(args.study.parent / study.get("airframe", "")) != os.path.abspath(args.airframe):
-        print(f"note: the inputs are sized for {args.airframe}; the study flies {study.get('airframe')}")
-    print(f"{'excitation':12s} {out / 'excitation.csv'} ({seq.n_samples} samples, {seq.end:g} s)")
+    seq.to_csv(args.output / "excitation.csv")
+    print(f"{'excitation':12s} {args.output / 'excitation.csv'} ({seq.n_samples} samples, {seq.end:g} s)")
     for name, text in zip(("col", "lon", "lat", "ped"), seq.descriptions):
         print(f"  {name:4s} {text}")
-    if target is not None:
+    if copy is not None:
         tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
         with open(tmp, "w") as fh:
             fh.write(f"# Written by workbench excite from {args.study.name}: hover, zero wind, excitation.csv.\n")
             yaml.safe_dump(copy, fh, sort_keys=False)
         os.replace(tmp, target)
         print(f"{'study':12s} {target}")
+        if os.path.abspath(args.output / copy["airframe"]) != os.path.abspath(args.airframe):
+            print(f"note: the inputs are sized for {args.airframe}; the study flies {copy['airframe']} (from {target})")
     return 0
 
 

@@ -13,6 +13,8 @@ design: a design that does not build or a run that diverges is reported in its e
 
 from __future__ import annotations
 
+import math
+import os
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -33,8 +35,10 @@ from .spec import FigureEightSpec, HoverSpec, StepSpec, StudySpec
 
 __all__ = [
     "Study",
+    "excitation_study",
     "load_study",
     "study_from_spec",
+    "study_sample_time",
 ]
 
 
@@ -293,3 +297,52 @@ def load_study(path: str | PathLike[str]) -> Study:
     source = str(path)
     spec = validate(StudySpec, read_yaml_file(path, "study"), source)
     return study_from_spec(spec, base=Path(path).parent, source=source)
+
+
+# ----------------------------------------------------------------------------- excitation
+def study_sample_time(path: str | PathLike[str]) -> float:
+    """The study's ``scenario.sample_time``, else its designs' shortest (read without synthesis)."""
+    spec = validate(StudySpec, read_yaml_file(path, "study"), str(path))
+    return spec.scenario.sample_time or min(load_spec(Path(path).parent / d).sample_time for d in spec.designs)
+
+
+def excitation_study(path: str | PathLike[str], out: str | PathLike[str], csv: str | PathLike[str], start: float,
+                     *, csv_name: str = "excitation.csv") -> tuple[dict, Path]:
+    """A copy of the study ``path`` that flies the excitation CSV ``csv`` at hover (docs/excitation.md#cli).
+
+    The copy, to be written as ``out/<stem>_excite.yaml``: the hover reference at the origin,
+    zero wind, ``scenario.excitation`` = ``{file: csv_name, start: start}``, a duration that
+    covers the sequence (whole seconds, at least the study's), the airframe and design paths
+    relative to ``out``, no ``published`` values (they are not this run's). It is loaded
+    (:func:`study_from_spec`, with ``csv`` in place of ``out/csv_name``; ``out`` must exist) before
+    it is returned.
+
+    Returns
+    -------
+    (dict, Path)
+        The copy as plain data, and the path it is meant for.
+
+    Raises
+    ------
+    ConfigError
+        The study, or its copy, does not load (the copy's errors name that path).
+    """
+    path, out = Path(path), Path(out)
+    data = read_yaml_file(path, "study")
+    spec = validate(StudySpec, data, str(path))
+    target = out / f"{path.stem}_excite.yaml"
+
+    def rel(p):
+        return os.path.relpath(os.path.abspath(path.parent / p), os.path.abspath(out))
+
+    end = InputSequence.from_csv(csv).shifted(start).end
+    copy = {k: v for k, v in data.items() if k != "published"} | {
+        "name": f"{spec.name}_excite", "airframe": rel(spec.airframe), "designs": [rel(d) for d in spec.designs],
+        "description": f"{spec.name} at hover in zero wind, flying the identification inputs of {csv_name}"}
+    sc = dict(data.get("scenario") or {}) | {"reference": {"type": "hover", "position": [0.0, 0.0, 0.0], "psi": 0.0},
+                                            "duration": float(max(spec.scenario.duration, math.ceil(end)))}
+    sc["wind"] = dict(sc.get("wind") or {}) | {"mean": [0.0, 0.0], "sigma": 0.0}
+    copy["scenario"] = sc | {"excitation": {"file": os.path.abspath(csv), "start": float(start)}}
+    study_from_spec(validate(StudySpec, copy, str(target)), base=out, source=str(target))
+    copy["scenario"] = sc | {"excitation": {"file": csv_name, "start": float(start)}}
+    return copy, target
