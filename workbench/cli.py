@@ -196,6 +196,49 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_identify(args: argparse.Namespace) -> int:
+    """Identify, then write the airframe (-o), <stem>.identify.json and the report. Exit 0
+    written (parameters the logs do not determine are warned about on stderr), 1 the
+    estimation failed (nothing written), 2 bad input (nothing written)."""
+    from .errors import IdentificationError
+    from .identification.parameters import resolve_free
+    from .identification.readers import read_log
+    from .identification.run import IdentificationSettings, identify
+    from .model.airframe import load_airframe
+    from .report.identification import write_identification
+
+    if args.output.suffix not in (".yaml", ".yml"):
+        raise ConfigError(f"expected an airframe file name ending in .yaml, found {args.output.name!r}", key="-o")
+    free = None if not args.free else [k for group in args.free for k in group]
+    settings = IdentificationSettings(free=free, validation=args.validation, interval=args.interval,
+                                      window=args.window, substeps=args.substeps, workers=args.workers,
+                                      level=args.level)
+    resolve_free(settings.free)  # a bad key is named before any log is read
+    airframe = load_airframe(args.airframe)
+    logs = [read_log(p, format=args.format, ulog_mapping=args.ulog_mapping) for p in args.logs]
+    for log in logs:
+        for note in log.notes:
+            print(f"note: {log.source}: {note}", file=sys.stderr)
+    say = (lambda stage: None) if args.quiet else (lambda stage: print(f"... {stage}", file=sys.stderr))
+    try:
+        result = identify(logs, airframe, settings, progress=say)
+    except IdentificationError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    files = write_identification(result, args.output, report_dir=args.report)
+    level = f"{100 * result.uncertainty.level:g} %"
+    print(f"{'parameter':34s} {'estimate':>14s} {'+- ' + level:>12s} {'initial':>12s}")
+    for row in result.rows():
+        half = row["upper"] - row["estimate"]
+        print(f"{row['key']:34s} {row['estimate']:14.6g} {half:12.3g} {row['initial']:12.6g}"
+              f"{'' if row['determined'] else '  not determined'}")
+    for line in result.warnings:
+        print(f"warning: {line}", file=sys.stderr)
+    for role, path in files.items():
+        print(f"{role:8s} {path}")
+    return 0
+
+
 def _cmd_montecarlo(args: argparse.Namespace) -> int:
     """Exit 0 done, 1 runs could not be made (failed rows, named worker and cause; a
     resume runs them), 2 bad input (nothing written), 130 Ctrl-C (rows kept, resumable)."""
@@ -411,6 +454,30 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", type=Path, required=True, metavar="DIR", help="campaign directory")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_montecarlo)
+
+    p = sub.add_parser("identify", help="airframe parameters from flight logs by output error, with 95 %% intervals "
+                       "and a validation report (exit 0 written, 1 the estimation failed, 2 bad input)")
+    p.add_argument("logs", type=Path, nargs="+", metavar="LOG", help="flight logs: a workbench series CSV, a plain CSV "
+                   "or a PX4 ULog (docs/identification.md#log-formats), each with its own initial state")
+    p.add_argument("--airframe", type=Path, required=True, metavar="INITIAL", help="initial airframe YAML: starting "
+                   "values and every number that is not free")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="OUT", help="identified airframe YAML to write")
+    p.add_argument("--free", nargs="+", action="append", metavar="KEY", help="free parameters by key path "
+                   "(thrust.Z_w, rotor.control_matrix[0][2], rotor.omega_coefficient, inertia, mass, ...; default "
+                   "Z_w, Z_col, A, B, tau_f)")
+    p.add_argument("--report", type=Path, metavar="DIR", help="report directory (default <OUT stem>_report)")
+    p.add_argument("--validation", type=float, default=0.3, metavar="F", help="fraction of each log (its end) kept for "
+                   "validation (default 0.3; 0: none)")
+    p.add_argument("--interval", type=float, default=0.5, metavar="S", help="multiple-shooting interval, s (default 0.5)")
+    p.add_argument("--window", type=float, default=5.0, metavar="S", help="validation prediction window, s (default 5)")
+    p.add_argument("--substeps", type=int, default=1, metavar="N", help="RK4 steps per logged sample (default 1)")
+    p.add_argument("--workers", type=int, default=2, metavar="W", help="threads over the shooting intervals (default 2)")
+    p.add_argument("--level", type=float, default=0.95, help="confidence level of the intervals (default 0.95)")
+    p.add_argument("--format", choices=("series", "plain", "ulog"), help="log format (default: from the file)")
+    p.add_argument("--ulog-mapping", type=Path, metavar="FILE", help="YAML overriding the ULog topics, fields and "
+                   "input scales (docs/identification.md#log-formats)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_cmd_identify)
 
     p = sub.add_parser("excite", help="identification inputs (3-2-1-1s, frequency sweeps) as a CSV, and a study "
                        "that flies them at hover (exit 0 written, 2 bad input: nothing replaced)")
