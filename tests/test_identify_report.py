@@ -436,7 +436,7 @@ def test_parameters_table_shows_the_result(result, page):
             assert r[7] == "yes", f.key
         else:
             (w,) = [w for w in u.warnings if w.startswith(f.key + " ")]
-            assert r[7] == "no: " + w.split(" is not determined by these logs: ", 1)[1], f.key
+            assert r[7] == "no: " + w.split(" by these logs: ", 1)[1], f.key
 
 
 def test_warnings_are_shown_first(result, written, page):

@@ -342,7 +342,8 @@ def _cmd_excite(args: argparse.Namespace) -> int:
     if copy is not None:
         tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
         with open(tmp, "w") as fh:
-            fh.write(f"# Written by workbench excite from {args.study.name}: hover, zero wind, excitation.csv.\n")
+            fh.write(f"# Written by workbench excite from {args.study.name}: hover, zero wind, no model error, "
+                     "excitation.csv.\n")
             yaml.safe_dump(copy, fh, sort_keys=False)
         os.replace(tmp, target)
         print(f"{'study':12s} {target}")

@@ -35,6 +35,10 @@ _EXPORTS = {
     "Uncertainty": "uncertainty",
     "Validation": "validation",
     "simulated_log": "simulate",
+    "InputSequence": "excitation",
+    "doublet_3211": "excitation",
+    "excitation_sequence": "excitation",
+    "frequency_sweep": "excitation",
 }
 
 __all__ = sorted(_EXPORTS)

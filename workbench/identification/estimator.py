@@ -281,8 +281,9 @@ def fit_output_error(model: OutputErrorModel, iv: Intervals, p_fixed: np.ndarray
     zs = np.array(sol["x"]).ravel()
     if status not in _SUCCESS:
         raise IdentificationError(f"IPOPT stopped without a solution ({status}, {stats.get('iter_count')} "
-                                  "iterations): the initial airframe may be too far from the data, or the data "
-                                  "do not excite the free parameters")
+                                  "iterations): the initial airframe may be too far from the data, the data may not "
+                                  "excite the free parameters, or the model cannot explain them (a large model error "
+                                  "or wind: fit shorter logs, docs/identification.md#limits)")
     x_end, S, cost, _, H = pb.full(zs)
     nodes, xi = pb.split(zs)
     defect = pb.defects(nodes, x_end)

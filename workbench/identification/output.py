@@ -93,10 +93,10 @@ def warning_of(result: IdentificationResult, i: int) -> str | None:
     None for a determined one."""
     if bool(result.uncertainty.determined[i]):
         return None
-    prefix = f"{result.free[i].key} is not determined by these logs: "
+    prefix = f"{result.free[i].key} is "
     for w in result.uncertainty.warnings:
-        if w.startswith(prefix):
-            return w[len(prefix):]
+        if w.startswith(prefix) and " by these logs: " in w:
+            return w.split(" by these logs: ", 1)[1]
     return "the data do not determine it"
 
 

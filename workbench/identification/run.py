@@ -194,13 +194,13 @@ def _floor(sigma: np.ndarray, logs: Sequence[FlightLog]) -> np.ndarray:
     return np.maximum(sigma, np.maximum(SIGMA_FLOOR * spread, 1e-12))
 
 
-def _residual_sigma(model: OutputErrorModel, fit: ShootingFit, iv, p: np.ndarray, logs) -> np.ndarray:
-    """RMS residual per output of the fit (each interval simulated from its node)."""
+def _residual_sigma(model: OutputErrorModel, nodes: np.ndarray, iv, p: np.ndarray, logs) -> np.ndarray:
+    """RMS residual per output of the model ``p`` (each interval simulated from its node)."""
     sq, count = np.zeros(12), np.zeros(12)
     for i in range(iv.n):
         D = iv.data[:, i * iv.M : (i + 1) * iv.M]
-        X = np.array(model.simulate_function(fit.nodes[i], np.vstack([D[0:4], D[28:29]]), p))
-        pred = np.hstack([fit.nodes[i][:, None], X[:, :-1]])[:12]
+        X = np.array(model.simulate_function(nodes[i], np.vstack([D[0:4], D[28:29]]), p))
+        pred = np.hstack([nodes[i][:, None], X[:, :-1]])[:12]
         m = int(iv.count[i])
         r = D[4:16, :m] - pred[:, :m]
         sq += np.sum(r ** 2, axis=1)
@@ -277,6 +277,11 @@ def identify(logs: Sequence[FlightLog], airframe: Airframe, settings: Identifica
     iv = cut_intervals(fit_logs, 1.0 / sigma ** 2, M)
     nodes = np.array([np.concatenate([fit_logs[iv.log_of[i]].y[iv.first[i]], ee.flapping[iv.log_of[i]][iv.first[i]]])
                       for i in range(iv.n)])
+    # the first weights: the larger of the noise seen about a smoothing and the starting model's
+    # own prediction error over an interval (else a systematic misfit of the start, weighed as
+    # if it were sensor noise, makes the first Gauss-Newton steps huge)
+    sigma = np.maximum(sigma, _residual_sigma(model, nodes, iv, ee.p, fit_logs))
+    iv = cut_intervals(fit_logs, 1.0 / sigma ** 2, M)
     iterations, passes = 0, 0
     while True:
         passes += 1
@@ -285,7 +290,7 @@ def identify(logs: Sequence[FlightLog], airframe: Airframe, settings: Identifica
         p_fit = ee.p.copy()
         for j, f in enumerate(free):
             p_fit[f.index] = scale[j] * fit.xi[j]
-        new_sigma = _residual_sigma(model, fit, iv, p_fit, fit_logs)
+        new_sigma = _residual_sigma(model, fit.nodes, iv, p_fit, fit_logs)
         change = float(np.max(np.abs(np.log(new_sigma / sigma))))
         # residuals at the floor everywhere: a noise-free log, whose optimum does not depend
         # on the weights (a refit would only chase rounding errors)

@@ -151,7 +151,9 @@ def parameter_uncertainty(fit: ShootingFit, iv: Intervals, free: tuple[FreeParam
             reasons.append("correlated with " + ", ".join(f"{k} ({c:+.3f})" for k, c in partners))
         if reasons:
             determined[i] = False
-            warnings.append(f"{f.key} is not determined by these logs: {'; '.join(reasons)}. "
+            what = "not separately determined" if len(reasons) == 1 and partners else "not determined"
+            tail = " (the logs fix mainly the combination)" if partners else ""
+            warnings.append(f"{f.key} is {what} by these logs: {'; '.join(reasons)}{tail}. "
                             f"Excite it with {f.excited_by}.")
     return Uncertainty(covariance=cov, standard_error=se, lower=lower, upper=upper, correlation=corr,
                        warnings=tuple(warnings), determined=determined, level=level)

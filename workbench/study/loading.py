@@ -311,7 +311,9 @@ def excitation_study(path: str | PathLike[str], out: str | PathLike[str], csv: s
     """A copy of the study ``path`` that flies the excitation CSV ``csv`` at hover (docs/excitation.md#cli).
 
     The copy, to be written as ``out/<stem>_excite.yaml``: the hover reference at the origin,
-    zero wind, ``scenario.excitation`` = ``{file: csv_name, start: start}``, a duration that
+    zero wind, no model error (``disturbances.uncertainty: none``: the airframe is the whole
+    truth, so what an identification of its log finds can be compared with the file),
+    ``scenario.excitation`` = ``{file: csv_name, start: start}``, a duration that
     covers the sequence (whole seconds, at least the study's), the airframe and design paths
     relative to ``out``, no ``published`` values (they are not this run's). It is loaded
     (:func:`study_from_spec`, with ``csv`` in place of ``out/csv_name``; ``out`` must exist) before
@@ -338,10 +340,12 @@ def excitation_study(path: str | PathLike[str], out: str | PathLike[str], csv: s
     end = InputSequence.from_csv(csv).shifted(start).end
     copy = {k: v for k, v in data.items() if k != "published"} | {
         "name": f"{spec.name}_excite", "airframe": rel(spec.airframe), "designs": [rel(d) for d in spec.designs],
-        "description": f"{spec.name} at hover in zero wind, flying the identification inputs of {csv_name}"}
+        "description": f"{spec.name} at hover in zero wind with no model error, flying the identification "
+                       f"inputs of {csv_name}"}
     sc = dict(data.get("scenario") or {}) | {"reference": {"type": "hover", "position": [0.0, 0.0, 0.0], "psi": 0.0},
                                             "duration": float(max(spec.scenario.duration, math.ceil(end)))}
     sc["wind"] = dict(sc.get("wind") or {}) | {"mean": [0.0, 0.0], "sigma": 0.0}
+    sc["disturbances"] = dict(sc.get("disturbances") or {}) | {"uncertainty": "none"}
     copy["scenario"] = sc | {"excitation": {"file": os.path.abspath(csv), "start": float(start)}}
     study_from_spec(validate(StudySpec, copy, str(target)), base=out, source=str(target))
     copy["scenario"] = sc | {"excitation": {"file": csv_name, "start": float(start)}}
