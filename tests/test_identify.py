@@ -193,3 +193,54 @@ def test_bad_settings_and_logs_are_one_line_errors():
     b = FlightLog("b", t[::2] * 1.0, u[::2], a.y[::2])
     with pytest.raises(ConfigError, match="different sample times"):
         identify([a, b], af)
+
+
+def test_several_logs_each_with_its_own_initial_state():
+    """Two logs of the paper's airframe, one from hover and one from a different state
+    (2 m/s north, 5 deg of roll, yawed): each gets its own free initial state, the
+    parameters are shared, noise-free -> recovered to 1e-6; with the second log started at
+    hover in the estimator's place it would not fit (its first node is not the hover)."""
+    af = load_airframe(PAPER)
+    t, u = doublets(4.0)
+    x0 = np.zeros(14)
+    x0[3], x0[6], x0[8] = 2.0, 0.087, 0.5
+    logs = [simulated_log(af, t, u, name="a"), simulated_log(af, t, -u, x0=x0, name="b")]
+    res = identify(logs, wrong_airframe(af), IdentificationSettings(validation=0.0))
+    assert relative_errors(res, airframe_parameters(af)).max() < 1e-6
+    assert [lg.source for lg in res.fit_logs] == ["a", "b"]
+
+
+def test_identify_reads_a_px4_ulog(tmp_path):
+    """A ULog written with the format's own messages (tests/ulog_files.py) from a noise-free
+    flight: the topics at the log's 1 kHz, float32 fields, the default input scale; identify
+    reads it through read_log and recovers the airframe to the precision float32 storage
+    leaves (a float32 quaternion is good to 6e-8 rad, a rate to 1e-7 relative): the non-zero
+    parameters to 1e-4 relative, the zero couplings to 5e-3 of their scale (5e-5 of their
+    row's largest entry; measured 1.7e-3)."""
+    from scipy.spatial.transform import Rotation
+
+    from ulog_files import write_ulog
+    from workbench.identification.readers import DEFAULT_ULOG_MAPPING, read_log
+
+    af = load_airframe(PAPER)
+    t, u = doublets(4.0)
+    log = simulated_log(af, t, u)
+    ts = np.round(t * 1e6).astype(np.uint64) + np.uint64(1_000_000)
+    xyzw = Rotation.from_euler("ZYX", log.y[:, [8, 7, 6]]).as_quat()
+    scale, offset = (np.asarray(DEFAULT_ULOG_MAPPING["inputs"][k]) for k in ("scale", "offset"))
+    control = np.zeros((t.size, 8))
+    control[:, :4] = (u - offset) / scale
+    write_ulog(tmp_path / "flight.ulg", {
+        "vehicle_local_position": {"timestamp": ts, "x": log.y[:, 0], "y": log.y[:, 1], "z": log.y[:, 2],
+                                   "vx": log.y[:, 3], "vy": log.y[:, 4], "vz": log.y[:, 5]},
+        "vehicle_attitude": {"timestamp": ts, "q[4]": xyzw[:, [3, 0, 1, 2]]},
+        "vehicle_angular_velocity": {"timestamp": ts, "xyz[3]": log.y[:, 9:12]},
+        "actuator_servos": {"timestamp": ts, "control[8]": control},
+    })
+    read = read_log(tmp_path / "flight.ulg")
+    assert read.format == "ulog" and read.sample_time == pytest.approx(1e-3)
+    res = identify([read], wrong_airframe(af), IdentificationSettings(validation=0.0))
+    truth = airframe_parameters(af)
+    err = relative_errors(res, truth)
+    nonzero = np.array([truth[f.index] != 0 for f in res.free])
+    assert err[nonzero].max() < 1e-4 and err.max() < 5e-3, dict(zip([f.key for f in res.free], err))
