@@ -210,8 +210,9 @@ class _Callback(ca.Callback):
 
 def fit_output_error(model: OutputErrorModel, iv: Intervals, p_fixed: np.ndarray, scale: np.ndarray,
                      nodes0: np.ndarray, xi0: np.ndarray, *, max_iter: int = 100, tol: float = 1e-9,
-                     print_level: int | None = None) -> ShootingFit:
-    """Solve the multiple-shooting output-error problem from ``(nodes0, xi0)``.
+                     print_level: int | None = None, lower: np.ndarray | None = None) -> ShootingFit:
+    """Solve the multiple-shooting output-error problem from ``(nodes0, xi0)``; ``lower``
+    bounds the scaled parameters from below (IPOPT keeps them strictly inside).
 
     Raises
     ------
@@ -275,7 +276,10 @@ def fit_output_error(model: OutputErrorModel, iv: Intervals, p_fixed: np.ndarray
             **wrapped}
     solver = ca.nlpsol("ident_ipopt", "ipopt", {"x": z, "p": p, "f": f_expr, "g": g_expr}, opts)
     z0 = np.concatenate([nodes0.ravel(), xi0])
-    sol = solver(x0=z0, lbg=0.0, ubg=0.0)
+    lbx = np.full(nv, -np.inf)
+    if lower is not None:
+        lbx[NX * pb.n :] = lower
+    sol = solver(x0=z0, lbg=0.0, ubg=0.0, lbx=lbx)
     stats = solver.stats()
     status = str(stats.get("return_status"))
     zs = np.array(sol["x"]).ravel()

@@ -208,6 +208,16 @@ def _residual_sigma(model: OutputErrorModel, nodes: np.ndarray, iv, p: np.ndarra
     return _floor(np.sqrt(sq / count), logs)
 
 
+#: Parameters that are positive by their physics: a time constant, a mass, principal moments.
+_POSITIVE = ("tau_f", "mass", "Jxx", "Jyy", "Jzz")
+
+
+def _positive_lower(free: tuple[FreeParameter, ...], xi: np.ndarray) -> np.ndarray:
+    """Lower bounds of the scaled parameters: 1e-3 of the start for a positive one (a step
+    to a negative tau_f would make Eq. (38) blow up), none for the others."""
+    return np.array([1e-3 * xi[j] if f.name in _POSITIVE and xi[j] > 0 else -np.inf for j, f in enumerate(free)])
+
+
 def _split(logs: Sequence[FlightLog], fraction: float) -> tuple[list[FlightLog], list[FlightLog]]:
     fit, val = [], []
     for lg in logs:
@@ -277,15 +287,11 @@ def identify(logs: Sequence[FlightLog], airframe: Airframe, settings: Identifica
     iv = cut_intervals(fit_logs, 1.0 / sigma ** 2, M)
     nodes = np.array([np.concatenate([fit_logs[iv.log_of[i]].y[iv.first[i]], ee.flapping[iv.log_of[i]][iv.first[i]]])
                       for i in range(iv.n)])
-    # the first weights: the larger of the noise seen about a smoothing and the starting model's
-    # own prediction error over an interval (else a systematic misfit of the start, weighed as
-    # if it were sensor noise, makes the first Gauss-Newton steps huge)
-    sigma = np.maximum(sigma, _residual_sigma(model, nodes, iv, ee.p, fit_logs))
-    iv = cut_intervals(fit_logs, 1.0 / sigma ** 2, M)
     iterations, passes = 0, 0
     while True:
         passes += 1
-        fit = fit_output_error(model, iv, ee.p, scale, nodes, xi, max_iter=settings.max_iter)
+        fit = fit_output_error(model, iv, ee.p, scale, nodes, xi, max_iter=settings.max_iter,
+                               lower=_positive_lower(free, xi))
         iterations += fit.iterations
         p_fit = ee.p.copy()
         for j, f in enumerate(free):
