@@ -329,3 +329,18 @@ def test_software_in_the_loop_of_a_controller_without_gains(generated, study):
     report = measure_precision(design, short, window_start=1.0, closed_loop=True, realisations=1)
     assert report.closed_loop_max_du is not None and np.all(report.closed_loop_max_du < 1e-4)
     assert report.diverged_single == report.diverged_double is False
+
+
+def test_software_in_the_loop_flies_a_study_with_an_excitation(generated, study):
+    """A study whose scenario injects identification inputs (scenario.excitation): the SIL
+    loop around the single library is built with the same excitation input as the simulator's
+    (it was built without it and refused the scenario), and both fly the same commands."""
+    from workbench.identification.excitation import excitation_sequence
+
+    design, res = generated("pp", "single")
+    seq = excitation_sequence(design.airframe, inputs=("lon",), kind="3211", sample_time=design.sample_time,
+                              pulse=0.1, gap=0.2)
+    short = dataclasses.replace(study.scenario, duration=2.0, excitation=seq.shifted(0.5))
+    report = measure_precision(design, short, window_start=1.0, closed_loop=True, realisations=1)
+    assert report.closed_loop_max_du is not None and np.all(report.closed_loop_max_du < 1e-4)
+    assert report.diverged_single == report.diverged_double is False

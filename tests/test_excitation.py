@@ -333,3 +333,22 @@ def test_cli_excite_writes_the_csv_and_a_hover_study_and_leaves_outputs_on_bad_i
     assert main(["excite", "--airframe", str(SERVOS), "-o", str(out), "--amplitude", "lon=0.2"]) == 2
     assert "lon" in capsys.readouterr().err
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_a_campaigns_study_hash_covers_the_excitation_csv(tmp_path):
+    """A resumed campaign must be of the same study: the excitation CSV is one of the files a
+    study names, so new samples in it change campaign.run.study_hash (the same samples do not)."""
+    from workbench.campaign.run import study_hash
+
+    study = yaml.safe_load((ROOT / "designs" / "jiang2019" / "study_hover.yaml").read_text())
+    study.pop("montecarlo", None)
+    study |= {"airframe": str(PAPER), "designs": [str(DESIGN)]}
+    study["scenario"]["excitation"] = {"file": "e.csv", "start": 1.0}
+    (tmp_path / "s.yaml").write_text(yaml.safe_dump(study))
+    af = load_airframe(PAPER)
+    excitation_sequence(af, kind="3211", sample_time=TS, pulse=0.1, gap=0.5).to_csv(tmp_path / "e.csv")
+    first = study_hash(tmp_path / "s.yaml")
+    excitation_sequence(af, kind="3211", sample_time=TS, pulse=0.1, gap=0.5).to_csv(tmp_path / "e.csv")
+    assert study_hash(tmp_path / "s.yaml") == first
+    excitation_sequence(af, kind="3211", sample_time=TS, pulse=0.1, gap=0.5, amplitude=0.001).to_csv(tmp_path / "e.csv")
+    assert study_hash(tmp_path / "s.yaml") != first

@@ -80,14 +80,19 @@ class CampaignFailed(SimulationError):
 
 # ============================================================================== the study
 def study_hash(path: str | PathLike[str], study: Study | None = None) -> str:
-    """sha256 over the study file and every file it names, by file name and content (not
-    by path): a resumed campaign is the same, and a moved one still is."""
+    """sha256 over the study file and every file it names (the excitation CSV by its samples),
+    by file name and content (not by path): a resumed campaign is the same, and a moved one
+    still is."""
     study = load_study(path) if study is None else study
     h = hashlib.sha256()
     files = [Path(path), Path(study.airframe.source or "")] + list(study.design_paths)
     for p in files:
         h.update(str(p.name).encode())
         h.update(Path(p).read_bytes())
+    excitation = study.scenario.excitation
+    if excitation is not None:  # its CSV is a file the study names too: by content
+        h.update(b"excitation")
+        h.update(excitation.digest().encode())
     return h.hexdigest()
 
 

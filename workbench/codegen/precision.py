@@ -270,7 +270,7 @@ def measure_precision(
             sil_loop = ClosedLoop(
                 controller=sil, airframe=ref_loop.airframe, disturbance=ref_loop.disturbance,
                 flapping=ref_loop.flapping, substeps=ref_loop.substeps, divergence_bound=ref_loop.divergence_bound,
-                actuators=ref_loop.actuators, sensors=ref_loop.sensors,
+                actuators=ref_loop.actuators, sensors=ref_loop.sensors, excited=ref_loop.excited,
             )
             sim = ref_loop.run(scenario, cache_dir=cache_dir, design_name=design.name)
             sil_res = sil_loop.run(scenario, backend="python", expand=False, design_name=design.name)
