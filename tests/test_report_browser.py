@@ -165,3 +165,39 @@ def test_report_renders_in_chromium(browser, eight_design_report, width):
     # one image per figure of the report (workbench.report.html.FIGURES), all decoded
     assert got["images"] == len(report_html.FIGURES) and got["undecoded"] == []
     assert got["scrollWidth"] <= got["innerWidth"], f"the page overflows at {width} px: {got['wide']}"
+
+
+@pytest.fixture(scope="module")
+def identification_report(tmp_path_factory) -> Path:
+    """The report of an identification (tests/test_identify.py's doublets, sensor noise, a
+    file 20 % off): the widest table (24 parameters, their warnings) and the 12-panel figures."""
+    from tests.test_identify import SIGMA, doublets, wrong_airframe
+    from workbench.identification.run import IdentificationSettings, identify
+    from workbench.identification.simulate import simulated_log
+    from workbench.model.airframe import load_airframe
+    from workbench.report.identification import write_identification
+
+    af = load_airframe(ROOT / "models" / "jiang2019.yaml")
+    t, u = doublets(4.0, amplitude=3.0)
+    res = identify([simulated_log(af, t, u, sigma=SIGMA, seed=5)], wrong_airframe(af),
+                   IdentificationSettings(validation=0.25, window=1.0))
+    assert res.warnings  # the warnings box is part of what must fit
+    tmp = tmp_path_factory.mktemp("browser_identification")
+    return write_identification(res, tmp / "identified.yaml")["report"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("width", [1280, 800])
+def test_identification_report_renders_in_chromium(browser, identification_report, width):
+    """The `workbench identify` report at 1280 and 800 px: no console error, exception or
+    failed load, every figure decoded, nothing wider than the page."""
+    from workbench.report import identification as report_identification
+
+    browser.events.clear()
+    browser.send("Emulation.setDeviceMetricsOverride", width=width, height=1000, deviceScaleFactor=1, mobile=False)
+    browser.send("Page.navigate", url=identification_report.as_uri())
+    browser.wait_for("Page.loadEventFired")
+    got = browser.send("Runtime.evaluate", expression=PROBE, returnByValue=True, awaitPromise=True)["result"]["value"]
+    assert browser.errors() == []
+    assert got["images"] == len(report_identification.FIGURES) and got["undecoded"] == []
+    assert got["scrollWidth"] <= got["innerWidth"], f"the page overflows at {width} px: {got['wide']}"
