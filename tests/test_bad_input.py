@@ -332,3 +332,20 @@ class TestCompareExit:
         assert main(["compare", str(study), "-o", str(tmp_path / "r"), "--quiet"]) == 0
         assert capsys.readouterr().err == ""
         assert math.isfinite(float((tmp_path / "r" / "metrics.csv").read_text().splitlines()[1].split(",")[1]))
+
+
+def test_atomic_text_write_replaces_whole_files_or_nothing(tmp_path):
+    """config.write_text_atomic (the identify, tune and report outputs): a new file appears
+    whole; a write that cannot happen (a directory in the way) is one ConfigError naming the
+    path, leaves what was there, and leaves no temporary file behind."""
+    from workbench.config import write_text_atomic
+
+    target = write_text_atomic(tmp_path / "sub" / "a.txt", "one\ntwo\n")
+    assert target.read_bytes() == b"one\ntwo\n"
+    (tmp_path / "sub" / "b.txt").mkdir()
+    (tmp_path / "sub" / "b.txt" / "keep").write_text("kept")
+    with pytest.raises(ConfigError) as err:
+        write_text_atomic(tmp_path / "sub" / "b.txt", "new")
+    assert str(err.value).startswith(f"{tmp_path / 'sub' / 'b.txt'}: cannot write")
+    assert (tmp_path / "sub" / "b.txt" / "keep").read_text() == "kept"
+    assert sorted(p.name for p in (tmp_path / "sub").iterdir()) == ["a.txt", "b.txt"]

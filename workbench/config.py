@@ -29,6 +29,7 @@ from pydantic_core import PydanticCustomError
 from .errors import ConfigError
 
 __all__ = [
+    "write_text_atomic",
     "Frozen",
     "MAX_FILE_BYTES",
     "MAX_SEED",
@@ -441,3 +442,27 @@ def validate(root: type[BaseModel], data: Any, source: str) -> Any:
         raise config_error(exc, source, root) from exc
     except RecursionError as exc:
         raise ConfigError("nested too deeply (cyclic data?)", file=source) from exc
+
+
+def write_text_atomic(path: str | PathLike[str], text: str) -> Path:
+    """Write ``text`` (UTF-8, ``\n`` line ends) to ``path`` through a temporary name in its
+    directory and :func:`os.replace`, so a reader never sees half a file and a failed write
+    leaves the old file as it was; the parent directory is created if needed.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, if it cannot be written (read-only, full disk, a directory there).
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tmp.open("w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise ConfigError(f"cannot write: {exc.strerror or exc}", file=str(path)) from exc
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path

@@ -36,8 +36,8 @@ import numpy as np
 import yaml
 
 from .. import __version__
-from ..config import parse_yaml
-from ..errors import ConfigError, IdentificationError
+from ..config import parse_yaml, write_text_atomic
+from ..errors import IdentificationError
 from ..model.airframe import airframe_from_dict
 from .log import OUTPUT_NAMES
 from .parameters import KEY_PATHS
@@ -131,21 +131,6 @@ def _settings(result: IdentificationResult) -> dict[str, Any]:
     s = dataclasses.asdict(result.settings)
     s["free"] = None if s["free"] is None else list(s["free"])
     return s
-
-
-def _atomic_write(path: str | os.PathLike, text: str) -> Path:
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tmp.open("w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise ConfigError(f"cannot write: {exc.strerror or exc}", file=str(path)) from exc
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
 
 
 # --------------------------------------------------------------------------- the airframe file
@@ -322,7 +307,7 @@ def write_airframe(result: IdentificationResult, path: str | os.PathLike, *, gen
     back = airframe_from_dict(parse_yaml(text, str(path)), source=str(path))
     if back != result.airframe:
         raise IdentificationError("the identified airframe file does not read back as the estimated airframe")
-    return _atomic_write(path, text)
+    return write_text_atomic(path, text)
 
 
 # --------------------------------------------------------------------------- identify.json
@@ -392,4 +377,4 @@ def write_results_json(result: IdentificationResult, path: str | os.PathLike, *,
         When the file cannot be written.
     """
     text = json.dumps(results_dict(result, generated=generated), indent=1, allow_nan=False) + "\n"
-    return _atomic_write(path, text)
+    return write_text_atomic(path, text)

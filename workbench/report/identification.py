@@ -26,6 +26,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import NullLocator
 
 from .. import signals as sig
+from ..config import write_text_atomic
 from ..errors import ConfigError
 from ..identification.output import (EXCITATION_VARIANCE, excitation, file_name, free_text, warning_of, write_airframe,
                                      write_results_json)
@@ -297,16 +298,7 @@ def write_identification_report(result: IdentificationResult, directory: str | o
         raise ConfigError(f"cannot create the report directory: {exc.strerror}", file=str(out)) from exc
     stamp = generated or _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     html = ENVIRONMENT.get_template("identification.html.j2").render(**_context(result, stamp))
-    index = out / "index.html"
-    tmp = out / f".index.html.tmp{os.getpid()}"
-    try:
-        tmp.write_text(html, encoding="utf-8")
-        os.replace(tmp, index)
-    except OSError as exc:
-        raise ConfigError(f"cannot write the report: {exc.strerror or exc}", file=str(index)) from exc
-    finally:
-        tmp.unlink(missing_ok=True)
-    return index
+    return write_text_atomic(out / "index.html", html)
 
 
 def write_identification(result: IdentificationResult, airframe_path: str | os.PathLike, *,

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ..config import write_text_atomic
 from ..errors import ConfigError
 from .nominal import apply_nominal, nominal_names
 from .problem import REFERENCE_RATE
@@ -152,14 +153,14 @@ def write_outputs(problem, settings, values, ev, out_dir, *, outcome=None, draft
                           airframe_source=problem.study.airframe.source, cd_used=cd_used)
         text = _comment(settings, problem, values, ev, outcome, cd_used, measured) + yaml.safe_dump(
             spec, sort_keys=False, default_flow_style=None)
-        _atomic_write(design_path, text)
+        write_text_atomic(design_path, text)
         files["design"] = design_path
     if draft:
         return files
     data = _summary(problem, settings, values, ev, outcome, cd_used, out)
-    _atomic_write(out / "tune.json", json.dumps(data, indent=1, default=_default) + "\n")
+    write_text_atomic(out / "tune.json", json.dumps(data, indent=1, default=_default) + "\n")
     files["json"] = out / "tune.json"
-    _atomic_write(out / "tune_report.html", _report_html(problem, settings, values, outcome, data))
+    write_text_atomic(out / "tune_report.html", _report_html(problem, settings, values, outcome, data))
     files["report"] = out / "tune_report.html"
     return files
 
@@ -308,12 +309,3 @@ optimiser {esc(str(opt.get('name', '-')))}, seed {settings.seed}, {opt.get('eval
 {figs}
 </body></html>
 """
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise ConfigError(f"cannot write {path}: {exc.strerror or exc}") from exc
