@@ -302,6 +302,7 @@ def _cmd_excite(args: argparse.Namespace) -> int:
 
     import yaml
 
+    from .config import write_text_atomic
     from .identification.excitation import excitation_sequence
     from .model.airframe import load_airframe
     from .study.loading import excitation_study, study_sample_time
@@ -340,12 +341,8 @@ def _cmd_excite(args: argparse.Namespace) -> int:
     for name, text in zip(("col", "lon", "lat", "ped"), seq.descriptions):
         print(f"  {name:4s} {text}")
     if copy is not None:
-        tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-        with open(tmp, "w") as fh:
-            fh.write(f"# Written by workbench excite from {args.study.name}: hover, zero wind, no model error, "
-                     "excitation.csv.\n")
-            yaml.safe_dump(copy, fh, sort_keys=False)
-        os.replace(tmp, target)
+        write_text_atomic(target, f"# Written by workbench excite from {args.study.name}: hover, zero wind, no model "
+                          f"error, excitation.csv.\n{yaml.safe_dump(copy, sort_keys=False)}")
         print(f"{'study':12s} {target}")
         if os.path.abspath(args.output / copy["airframe"]) != os.path.abspath(args.airframe):
             print(f"note: the inputs are sized for {args.airframe}; the study flies {copy['airframe']} (from {target})")
