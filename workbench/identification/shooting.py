@@ -170,10 +170,6 @@ class OutputErrorModel:
                            [xn, ca.jacobian(xn, x), ca.jacobian(xn, xi), r, d[16:28]])
 
     # ------------------------------------------------------------------ interval passes
-    def _acc_layout(self) -> tuple[int, ...]:
-        nz = self.nz
-        return (NX, NX * nz, 1, nz, nz * nz, self.n_theta, _NP, self.n_theta)
-
     @cached_property
     def interval_function(self) -> ca.Function:
         """``(node, xi, D, p_fixed, scale) -> (x_end, S_end, cost, grad, H)`` over one interval.
