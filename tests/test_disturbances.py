@@ -345,3 +345,39 @@ def test_parametric_lumped_disturbance_equals_fixed():
             np.testing.assert_allclose(b[1], e[1], rtol=1e-12, atol=1e-14)
             np.testing.assert_allclose(b[0], a[0], rtol=1e-12, atol=1e-14)
             np.testing.assert_allclose(b[1], a[1], rtol=1e-12, atol=1e-14)
+
+
+def test_random_delta_names_a_bad_seed():
+    """A seed that is not an integer in [0, 2**63) is one ConfigError naming the seed
+    (the argument-checking rule of docs/architecture.md), not a numpy error."""
+    for bad in (-1, 2.5, "7"):
+        with pytest.raises(ConfigError, match=r"^seed: expected an integer"):
+            random_delta(bad)
+
+
+def test_random_delta_redraws_the_closed_end_of_its_interval():
+    """Sec. 4 draws Delta's entries from the open interval (-0.5, 0.5); Generator.uniform
+    draws from [-0.5, 0.5), so an exact -0.5 (probability ~1e-16) is drawn again. A generator
+    that returns -0.5 twice, in known places, shows the redraw: those entries, and only those,
+    take the next draws, in order, and nothing stays at -0.5."""
+
+    class Scripted(np.random.Generator):
+        def __init__(self):
+            super().__init__(np.random.PCG64(0))
+            self.calls = []
+
+        def uniform(self, low=0.0, high=1.0, size=None):
+            self.calls.append((low, high, size))
+            if len(self.calls) == 1:
+                first = np.full((6, 9), 0.25)
+                first[1, 2] = first[4, 7] = -0.5
+                return first
+            return np.array([0.1, -0.2])[: int(np.prod(size))]
+
+    g = Scripted()
+    d = random_delta(g)
+    assert not np.any(d == -0.5)
+    assert g.calls == [(-0.5, 0.5, (6, 9)), (-0.5, 0.5, 2)]
+    expected = np.full((6, 9), 0.25)
+    expected[1, 2], expected[4, 7] = 0.1, -0.2  # row-major order of the boolean mask
+    np.testing.assert_array_equal(d, expected)
