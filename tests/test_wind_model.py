@@ -17,6 +17,7 @@ import math
 
 import pytest
 
+from workbench.errors import ConfigError
 from workbench.simulation.disturbances import WindModel
 
 TAU, RHO, SIGMA = 2.5, 0.7, 3.0
@@ -50,3 +51,28 @@ def test_euler_variance_needs_a_step():
 
     with pytest.raises(ConfigError, match="wind step h"):
         model("euler").stationary_variance()
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"mean": "ab"}, r"^wind\.mean: expected 2 numbers"),
+    ({"mean": (1.0, float("nan"))}, r"^wind\.mean: expected 2 finite numbers"),
+    ({"tau_c": "slow"}, r"^wind\.tau_c: expected a real number"),
+    ({"tau_c": 0.0}, r"^wind\.tau_c: expected a positive correlation time"),
+    ({"sigma": "gusty"}, r"^wind\.sigma: expected a real number"),
+    ({"sigma": -1.0}, r"^wind\.sigma: expected a non-negative standard deviation"),
+    ({"rho": "x"}, r"^wind\.rho: expected a real number"),
+])
+def test_wind_model_names_the_bad_key(kwargs, message):
+    """Each bad wind setting is one ConfigError naming its study key (docs/files.md: scenario.wind.*)."""
+    with pytest.raises(ConfigError, match=message):
+        WindModel(**kwargs)
+
+
+def test_wind_model_normalises_what_it_is_given():
+    """A list mean is stored as a tuple of floats (the model is a hashable value: equal
+    settings, equal models); a correlation time below 1 s is a valid one (Sec. 4 uses 3.2 s,
+    a gust model of a smaller scale has less)."""
+    w = WindModel(mean=[1, 2], tau_c=0.5)
+    assert w.mean == (1.0, 2.0) and isinstance(w.mean, tuple)
+    assert w == WindModel(mean=(1.0, 2.0), tau_c=0.5) and hash(w) == hash(WindModel(mean=(1.0, 2.0), tau_c=0.5))
+    assert w.tau_c == 0.5
