@@ -61,6 +61,7 @@ def test_euler_variance_needs_a_step():
     ({"sigma": "gusty"}, r"^wind\.sigma: expected a real number"),
     ({"sigma": -1.0}, r"^wind\.sigma: expected a non-negative standard deviation"),
     ({"rho": "x"}, r"^wind\.rho: expected a real number"),
+    ({"discretisation": "bad"}, r"^wind\.discretisation: expected one of exact, euler, constant, found 'bad'$"),
 ])
 def test_wind_model_names_the_bad_key(kwargs, message):
     """Each bad wind setting is one ConfigError naming its study key (docs/files.md: scenario.wind.*)."""
@@ -76,3 +77,7 @@ def test_wind_model_normalises_what_it_is_given():
     assert w.mean == (1.0, 2.0) and isinstance(w.mean, tuple)
     assert w == WindModel(mean=(1.0, 2.0), tau_c=0.5) and hash(w) == hash(WindModel(mean=(1.0, 2.0), tau_c=0.5))
     assert w.tau_c == 0.5
+    # integers are stored as the floats they were checked as; rho = 0 (no gust input) is valid
+    v = WindModel(tau_c=3, sigma=2, rho=0)
+    assert [type(v.tau_c), type(v.sigma), type(v.rho)] == [float, float, float]
+    assert (v.tau_c, v.sigma, v.rho) == (3.0, 2.0, 0.0)
