@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 import pytest
 
 from workbench.errors import ConfigError
@@ -81,3 +83,25 @@ def test_wind_model_normalises_what_it_is_given():
     v = WindModel(tau_c=3, sigma=2, rho=0)
     assert [type(v.tau_c), type(v.sigma), type(v.rho)] == [float, float, float]
     assert (v.tau_c, v.sigma, v.rho) == (3.0, 2.0, 0.0)
+
+
+def test_wind_samples_do_not_depend_on_their_number():
+    """The samples' docstring: the first n samples of a run do not depend on n_steps (one
+    standard_normal block, d_r[0] = 0), for n = 1, 2 and 3 against 50, in both random
+    discretisations; a single sample is the mean."""
+    for disc in ("exact", "euler"):
+        w = WindModel(discretisation=disc)
+        long = w.samples(50, 0.01, seed=4)
+        for n in (1, 2, 3):
+            np.testing.assert_array_equal(w.samples(n, 0.01, seed=4), long[:n])
+        assert np.array_equal(long[0], np.array(w.mean)) and not np.array_equal(long[1], np.array(w.mean))
+
+
+def test_wind_step_is_checked():
+    """h must be a positive real (named "wind step h"), and for the euler discretisation
+    below 2 tau_c, where its pole 1 - h / tau_c reaches -1 (h = 2 tau_c itself is refused)."""
+    with pytest.raises(ConfigError, match=r"^wind step h: expected a real number"):
+        WindModel().samples(3, "fast", seed=0)
+    with pytest.raises(ConfigError, match=r"^wind step h: the euler discretisation needs h < 2 tau_c"):
+        WindModel(discretisation="euler", tau_c=0.5).samples(3, 1.0, seed=0)
+    assert WindModel(discretisation="euler", tau_c=0.5).samples(3, 0.999, seed=0).shape == (3, 2)
