@@ -105,3 +105,12 @@ def test_wind_step_is_checked():
     with pytest.raises(ConfigError, match=r"^wind step h: the euler discretisation needs h < 2 tau_c"):
         WindModel(discretisation="euler", tau_c=0.5).samples(3, 1.0, seed=0)
     assert WindModel(discretisation="euler", tau_c=0.5).samples(3, 0.999, seed=0).shape == (3, 2)
+
+
+def test_wind_settings_state_every_number_and_rebuild_the_model():
+    """The settings every result states (Sec. 4's defaults by name and value), and
+    WindModel(**settings) is the same model (a study re-run from a result's settings)."""
+    w = WindModel()
+    assert w.settings() == {"mean": [5.0, 5.0], "tau_c": 3.2, "sigma": 6.096, "rho": 0.5, "discretisation": "exact"}
+    other = WindModel(mean=(1.0, -2.0), tau_c=1.5, sigma=0.3, rho=0.25, discretisation="euler")
+    assert WindModel(**other.settings()) == other
