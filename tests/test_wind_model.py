@@ -102,7 +102,7 @@ def test_wind_step_is_checked():
     below 2 tau_c, where its pole 1 - h / tau_c reaches -1 (h = 2 tau_c itself is refused)."""
     with pytest.raises(ConfigError, match=r"^wind step h: expected a real number"):
         WindModel().samples(3, "fast", seed=0)
-    with pytest.raises(ConfigError, match=r"^wind step h: the euler discretisation needs h < 2 tau_c"):
+    with pytest.raises(ConfigError, match=r"^wind step h: the euler discretisation needs h < 2 tau_c = 1 s, found 1\.0$"):
         WindModel(discretisation="euler", tau_c=0.5).samples(3, 1.0, seed=0)
     assert WindModel(discretisation="euler", tau_c=0.5).samples(3, 0.999, seed=0).shape == (3, 2)
 
