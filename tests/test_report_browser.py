@@ -131,6 +131,15 @@ def browser(tmp_path_factory):
             proc.wait()
 
 
+def _probe(browser, page: Path, width: int) -> dict:
+    """Open ``page`` at ``width`` px (events cleared first) and return what :data:`PROBE` sees."""
+    browser.events.clear()
+    browser.send("Emulation.setDeviceMetricsOverride", width=width, height=1000, deviceScaleFactor=1, mobile=False)
+    browser.send("Page.navigate", url=page.as_uri())
+    browser.wait_for("Page.loadEventFired")
+    return browser.send("Runtime.evaluate", expression=PROBE, returnByValue=True, awaitPromise=True)["result"]["value"]
+
+
 @pytest.fixture(scope="module")
 def eight_design_report(tmp_path_factory) -> Path:
     """The report of the demo study's eight designs (designs/jiang2019/study.yaml) on a
@@ -155,11 +164,7 @@ def eight_design_report(tmp_path_factory) -> Path:
 @pytest.mark.slow
 @pytest.mark.parametrize("width", [1280, 800])
 def test_report_renders_in_chromium(browser, eight_design_report, width):
-    browser.events.clear()
-    browser.send("Emulation.setDeviceMetricsOverride", width=width, height=1000, deviceScaleFactor=1, mobile=False)
-    browser.send("Page.navigate", url=eight_design_report.as_uri())
-    browser.wait_for("Page.loadEventFired")
-    got = browser.send("Runtime.evaluate", expression=PROBE, returnByValue=True, awaitPromise=True)["result"]["value"]
+    got = _probe(browser, eight_design_report, width)
     assert browser.errors() == []
     assert got["innerWidth"] == width
     # one image per figure of the report (workbench.report.html.FIGURES), all decoded
@@ -193,11 +198,7 @@ def test_identification_report_renders_in_chromium(browser, identification_repor
     failed load, every figure decoded, nothing wider than the page."""
     from workbench.report import identification as report_identification
 
-    browser.events.clear()
-    browser.send("Emulation.setDeviceMetricsOverride", width=width, height=1000, deviceScaleFactor=1, mobile=False)
-    browser.send("Page.navigate", url=identification_report.as_uri())
-    browser.wait_for("Page.loadEventFired")
-    got = browser.send("Runtime.evaluate", expression=PROBE, returnByValue=True, awaitPromise=True)["result"]["value"]
+    got = _probe(browser, identification_report, width)
     assert browser.errors() == []
     assert got["images"] == len(report_identification.FIGURES) and got["undecoded"] == []
     assert got["scrollWidth"] <= got["innerWidth"], f"the page overflows at {width} px: {got['wide']}"
