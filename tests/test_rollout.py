@@ -2,8 +2,9 @@
 
 Source: an analytic case. The step ``x+ = x + ref[0] w[0] + p``, ``c+ = c + 1``,
 ``y = x[0] + c`` over N samples has ``x_N = x_0 + sum_k ref_k[0] w_k[0] + N p`` and
-``c_k = c_0 + k``; both backends (`_python_loop`, and `_chunked` over ``mapaccum(M)`` with
-the horizon padded to whole chunks) must give it, with and without the held input ``p`` (the
+``c_k = c_0 + k``; every backend (`_python_loop`, `_chunked` over ``mapaccum(M)`` with
+the horizon padded to whole chunks, and `_chunked` over the compiled C loop of
+`rollout_source`) must give it, with and without the held input ``p`` (the
 ``plant`` of a parametric closed loop). Also: a rollout Function of the wrong signature is
 refused by name, never evaluated into garbage.
 """
@@ -16,7 +17,8 @@ import pytest
 
 from workbench.errors import SimulationError
 from workbench.signals import REFERENCE, WIND
-from workbench.simulation.rollout import _chunked, _python_loop
+from workbench.simulation.build_cache import compile_source
+from workbench.simulation.rollout import _chunked, _python_loop, rollout_source
 
 N_REF, N_WIND = len(REFERENCE), len(WIND)
 
@@ -43,6 +45,13 @@ def _rollout(step: ca.Function, M: int) -> ca.Function:
     return ca.Function(f"toy_rollout{M}", ins, acc(*args))
 
 
+def _compiled(step: ca.Function, M: int, tmp_path) -> ca.Function:
+    """The compiled backend's rollout of ``step``: its C loop (`rollout_source`), built."""
+    held = [("p", step.nnz_in(4))] if step.n_in() == 5 else []
+    name = f"toy_c{M}_{len(held)}"
+    return compile_source(name, rollout_source(step, M, name, "winds", held), cache_dir=tmp_path).function
+
+
 def _expected(x0, c0, refs, winds, p):
     drive = refs[:, 0] * winds[:, 0]
     x = x0 + np.cumsum(drive)[:, None] + np.arange(1, len(drive) + 1)[:, None] * p
@@ -52,7 +61,7 @@ def _expected(x0, c0, refs, winds, p):
 
 @pytest.mark.parametrize("held", [False, True])
 @pytest.mark.parametrize(("N", "M"), [(10, 4), (12, 4), (7, 7), (3, 5)])
-def test_both_backends_give_the_closed_form(held, N, M):
+def test_every_backend_gives_the_closed_form(held, N, M, tmp_path):
     rng = np.random.default_rng(N * 10 + M)
     refs, winds = rng.normal(size=(N, N_REF)), rng.normal(size=(N, N_WIND))
     x0, c0, p = np.array([0.5, -1.0]), np.array([2.0]), np.array([0.25, -0.75])
@@ -60,11 +69,45 @@ def test_both_backends_give_the_closed_form(held, N, M):
     x_want, c_want = _expected(x0, c0, refs, winds, p if held else 0.0)
     step = _step(held)
     for X, C, Y in (_python_loop(step, x0, c0, refs, winds, extra),
-                    _chunked(_rollout(step, M), M, x0, c0, refs, winds, extra)):
+                    _chunked(_rollout(step, M), M, x0, c0, refs, winds, extra),
+                    _chunked(_compiled(step, M, tmp_path), M, x0, c0, refs, winds, extra)):
         np.testing.assert_allclose(X, x_want, rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose(C[:, 0], c_want, rtol=0, atol=1e-13)
         y_want = np.concatenate([[x0[0]], x_want[:-1, 0]]) + np.concatenate([c0, c_want[:-1]])
         np.testing.assert_allclose(Y[:, 0], y_want, rtol=1e-13, atol=1e-13)
+
+
+def test_the_c_loop_runs_without_the_outputs_it_is_not_asked_for(tmp_path):
+    """Source: the closed form above. Called with only ``y`` requested (CasADi passes a null
+    pointer for an output not asked for), the C loop carries the state through its work
+    vector: ``y`` is the same as with every output requested; its signature is the
+    ``mapaccum`` rollout's."""
+    N = M = 9
+    rng = np.random.default_rng(3)
+    refs, winds = rng.normal(size=(N, N_REF)), rng.normal(size=(N, N_WIND))
+    x0, c0 = np.array([0.5, -1.0]), np.array([2.0])
+    step = _step(False)
+    fn, ref_fn = _compiled(step, M, tmp_path), _rollout(step, M)
+    assert [fn.sparsity_in(i) == ref_fn.sparsity_in(i) for i in range(4)] == [True] * 4
+    assert [fn.size_out(i) for i in range(3)] == [ref_fn.size_out(i) for i in range(3)]
+    assert fn.name_in() == ["x0", "ctrl_state0", "refs", "winds"] and fn.name_out() == ["X", "CTRL", "U"]
+    full = _chunked(fn, M, x0, c0, refs, winds)
+    ins = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(4)]
+    only_y_fn = ca.Function("only_y", ins, [fn(*ins)[2]])  # CasADi's VM then passes null for X and CTRL
+    only_y = only_y_fn(x0, c0, refs.T, winds.T)
+    np.testing.assert_array_equal(np.asarray(only_y).ravel(), full[2][:, 0])
+    x_want, c_want = _expected(x0, c0, refs, winds, 0.0)
+    np.testing.assert_allclose(full[0], x_want, rtol=1e-13, atol=1e-13)
+
+
+def test_the_c_loop_refuses_a_step_that_does_not_carry_its_state():
+    x, c = ca.SX.sym("x", 2), ca.SX.sym("c")
+    ref, w = ca.SX.sym("ref", N_REF), ca.SX.sym("wind", N_WIND)
+    bad = ca.Function("bad", [x, c, ref, w], [x[0], c + 1])
+    with pytest.raises(SimulationError, match="first two outputs"):
+        rollout_source(bad, 4, "bad")
+    with pytest.raises(SimulationError, match="4 and the 1 held"):
+        rollout_source(_step(False), 4, "bad", held=[("p", 2)])
 
 
 @pytest.mark.parametrize("what", ["inputs", "input size", "chunk"])

@@ -50,6 +50,7 @@ __all__ = [
     "cache_dir",
     "compile_count",
     "compile_function",
+    "compile_source",
     "default_compiler",
     "generate_source",
     "install_library",
@@ -220,10 +221,30 @@ def compile_function(
         cannot be written (read-only, full disk: the message names the directory), or the
         library cannot be loaded.
     """
-    global _compiles
     t0 = time.perf_counter()
-    name = function.name()
-    src = generate_source(function)
+    return compile_source(function.name(), generate_source(function), cache_dir=cache_dir, compiler=compiler,
+                          flags=flags, started=t0)
+
+
+def compile_source(
+    name: str,
+    src: str,
+    *,
+    cache_dir: str | PathLike[str] | None = None,
+    compiler: str | None = None,
+    flags: tuple[str, ...] = DEFAULT_FLAGS,
+    started: float | None = None,
+) -> CompiledFunction:
+    """Compile the C source ``src`` of a Function named ``name`` unless cached, and load it back.
+
+    ``src`` must export what :func:`casadi.external` loads (``<name>``, ``<name>_n_in``,
+    ... as CasADi's code generator writes them): :func:`generate_source`, or a source built
+    around it (:func:`workbench.simulation.rollout.rollout_source`). The other parameters,
+    the return value and the errors are those of :func:`compile_function`; ``started`` is
+    the :func:`time.perf_counter` reading that ``build_time`` counts from (default: now).
+    """
+    global _compiles
+    t0 = time.perf_counter() if started is None else started
     words = default_compiler() if compiler is None else (compiler,)
     compiler = " ".join(words)
     exe = shutil.which(words[0])

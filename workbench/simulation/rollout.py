@@ -14,12 +14,15 @@ same cache key for every duration). ``chunk=None`` gives the whole-horizon
 
 Backends (:data:`BACKENDS`):
 
-* ``"compiled"`` (default): the chunk Function generated to C, compiled by
+* ``"compiled"`` (default): the chunk as C (:func:`rollout_source`): CasADi's code of the
+  step Function, and a loop of ``M`` calls of it that reads sample ``k``'s state from where
+  it wrote sample ``k - 1``'s output, with the signature of ``step.mapaccum(M)``. Compiled by
   ``gcc -O2 -shared -fPIC`` and loaded by :func:`casadi.external`, cached by the SHA-256
   of the C source (:mod:`workbench.simulation.build_cache`); called through
   :meth:`casadi.Function.buffer` on NumPy arrays (the inputs are padded to whole
   chunks once; outputs are written in place);
-* ``"vm"``: the same chunk Function evaluated by CasADi's virtual machine;
+* ``"vm"``: ``step.mapaccum(M)`` (:func:`rollout_function`) evaluated by CasADi's virtual
+  machine: the same numbers by another path (tests/test_rollout.py);
 * ``"python"``: a plain Python loop calling the (same) step Function once per sample.
 """
 
@@ -36,6 +39,7 @@ __all__ = [
     "BACKENDS",
     "DEFAULT_CHUNK",
     "reference_samples",
+    "rollout_source",
 ]
 
 
@@ -86,6 +90,112 @@ def rollout_function(step: ca.Function, n: int, name: str, per_sample: str = "wi
         names.append(h)
         args.append(ca.repmat(ins[-1], 1, n))
     return ca.Function(name, ins, acc(*args), names, ["X", "CTRL", "U", "AUX", "STATUS", "HEALTH", "MEAS"][: step.n_out()])
+
+
+def rollout_source(step: ca.Function, n: int, name: str, per_sample: str = "winds",
+                   held: list[tuple[str, int]] = ()) -> str:
+    """The C source of a rollout of ``n`` samples of ``step``: :func:`rollout_function`'s
+    signature, without ``mapaccum``'s copies.
+
+    CasADi generates ``step`` as ``<name>_step``. The exported ``<name>`` calls it ``n``
+    times: sample ``k`` reads ``refs[:, k]`` and ``<per_sample>[:, k]`` in place, the held
+    inputs as given, and the state and controller state that sample ``k - 1`` wrote into
+    column ``k - 1`` of the outputs ``X`` and ``CTRL`` (``x0`` and ``ctrl_state0`` at
+    ``k = 0``), and writes its outputs into column ``k`` of each output. ``mapaccum`` (CasADi
+    3.8) instead copies both accumulators and every output through its work vector at
+    each of its nested levels: measured on PP + output ISM, about a quarter of the time of
+    the step itself. An output the caller does not ask for (a null pointer) is written to
+    the work vector (the two accumulators, alternating) or not at all. Every input and
+    output is dense (the step's outputs are densified). Same numbers as
+    ``rollout_function(step, n, ...)`` bit for bit: the same generated step, in the same
+    order (tests/test_rollout.py).
+    """
+    n = int(n)
+    if n < 1:
+        raise SimulationError(f"a rollout needs at least one sample, found {n}")
+    if step.n_in() != 4 + len(held):
+        raise SimulationError(f"the step takes {step.n_in()} inputs; a rollout needs 4 and the {len(held)} held")
+    step_name = f"{name}_step"
+    sym = step.sx_in() if step.is_a("SXFunction") else step.mx_in()
+    step = ca.Function(step_name, sym, [ca.densify(o) for o in step.call(sym)], step.name_in(), step.name_out())
+    ins = [step.numel_in(i) for i in range(step.n_in())]
+    outs = [step.numel_out(i) for i in range(step.n_out())]
+    if ins[:2] != outs[:2]:
+        raise SimulationError(f"the step's first two outputs ({outs[:2]}) must be its first two inputs' ({ins[:2]}) next values")
+    cg = ca.CodeGenerator(name, {"with_header": False})
+    cg.add(step)
+    body = cg.dump()
+    nx, nc = outs[0], outs[1]
+    in_names = ["x0", "ctrl_state0", "refs", per_sample] + [h for h, _ in held]
+    out_names = ["X", "CTRL", "U", "AUX", "STATUS", "HEALTH", "MEAS"][: step.n_out()]
+    # dense sparsity patterns in CasADi's compact form {rows, columns, 1}
+    sp_in = [(ins[0], 1), (ins[1], 1), (ins[2], n), (ins[3], n)] + [(s, 1) for s in ins[4:]]
+    sp_out = [(s, n) for s in outs]
+    sz_arg, sz_res = max(step.sz_arg(), len(ins)), max(step.sz_res(), len(outs))
+    step_w = int(step.sz_w())
+    lines = [body, f"/* {name}: {n} samples of {step_name}, one after the other (workbench.simulation.rollout) */"]
+    for kind, pats in (("in", sp_in), ("out", sp_out)):
+        for i, (r, c) in enumerate(pats):
+            lines.append(f"static const casadi_int {name}_sp_{kind}{i}[3] = {{{r}, {c}, 1}};")
+    a_held = "".join(f"    a[{4 + i}] = arg[{4 + i}];\n" for i in range(len(held)))
+    r_rest = "".join(f"    r[{i}] = res[{i}] ? res[{i}] + k * {outs[i]} : 0;\n" for i in range(2, len(outs)))
+    lines.append(f"""
+CASADI_SYMBOL_EXPORT int {name}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {{
+  const casadi_real* a[{sz_arg}];
+  casadi_real* r[{sz_res}];
+  casadi_real* spare = w + {step_w};
+  const casadi_real* x = arg[0];
+  const casadi_real* c = arg[1];
+  casadi_int k, i;
+  int flag;
+  for (i = 0; i < {sz_arg}; ++i) a[i] = 0;
+  for (i = 0; i < {sz_res}; ++i) r[i] = 0;
+  (void)mem;
+  for (k = 0; k < {n}; ++k) {{
+    a[0] = x;
+    a[1] = c;
+    a[2] = arg[2] ? arg[2] + k * {ins[2]} : 0;
+    a[3] = arg[3] ? arg[3] + k * {ins[3]} : 0;
+{a_held}    r[0] = res[0] ? res[0] + k * {nx} : spare + (k % 2) * {nx};
+    r[1] = res[1] ? res[1] + k * {nc} : spare + 2 * {nx} + (k % 2) * {nc};
+{r_rest}    flag = {step_name}(a, r, iw, w, 0);
+    if (flag) return flag;
+    x = r[0];
+    c = r[1];
+  }}
+  return 0;
+}}
+
+CASADI_SYMBOL_EXPORT int {name}_checkout(void) {{ return 0; }}
+CASADI_SYMBOL_EXPORT void {name}_release(int mem) {{ (void)mem; }}
+CASADI_SYMBOL_EXPORT void {name}_incref(void) {{}}
+CASADI_SYMBOL_EXPORT void {name}_decref(void) {{}}
+CASADI_SYMBOL_EXPORT casadi_int {name}_n_in(void) {{ return {len(ins)}; }}
+CASADI_SYMBOL_EXPORT casadi_int {name}_n_out(void) {{ return {len(outs)}; }}
+CASADI_SYMBOL_EXPORT casadi_real {name}_default_in(casadi_int i) {{ (void)i; return 0; }}""")
+    for kind, names in (("in", in_names), ("out", out_names)):
+        cases = "".join(f'    case {i}: return "{nm}";\n' for i, nm in enumerate(names))
+        lines.append(f"CASADI_SYMBOL_EXPORT const char* {name}_name_{kind}(casadi_int i) {{\n  switch (i) {{\n{cases}    default: return 0;\n  }}\n}}")
+        cases = "".join(f"    case {i}: return {name}_sp_{kind}{i};\n" for i in range(len(names)))
+        lines.append(f"CASADI_SYMBOL_EXPORT const casadi_int* {name}_sparsity_{kind}(casadi_int i) {{\n  switch (i) {{\n{cases}    default: return 0;\n  }}\n}}")
+    sz_w = step_w + 2 * (nx + nc)
+    lines.append(f"""CASADI_SYMBOL_EXPORT int {name}_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {{
+  if (sz_arg) *sz_arg = {sz_arg};
+  if (sz_res) *sz_res = {sz_res};
+  if (sz_iw) *sz_iw = {int(step.sz_iw())};
+  if (sz_w) *sz_w = {sz_w};
+  return 0;
+}}
+
+CASADI_SYMBOL_EXPORT int {name}_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {{
+  if (sz_arg) *sz_arg = {sz_arg}*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = {sz_res}*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = {int(step.sz_iw())}*sizeof(casadi_int);
+  if (sz_w) *sz_w = {sz_w}*sizeof(casadi_real);
+  return 0;
+}}
+""")
+    return "\n".join(lines)
 
 
 def held_inputs(loop, plant=None, gains=None) -> list[np.ndarray]:
