@@ -41,13 +41,13 @@ from ..model.airframe import Airframe
 from ..model.helicopter import PARAMETER_NAMES, HeliModel
 from ..model.linearization import REF_SIZE, FeedbackLinearization
 from .assembly import assemble_result, run_settings
-from .build_cache import CompiledFunction, compile_source
+from .build_cache import CompiledFunction
 from .disturbances import N_DISTURBANCE_PARAMETERS, LumpedDisturbance, lumped_disturbance_parametric
 from .health import HEALTH_CONTROLLER, HEALTH_OK, HEALTH_THRUST, state_check_function
 from .plant_vector import N_PLANT_PARAMETERS, plant_parameters
 from .realism import N_EXCITATION, N_MEAS, LoopLayout, initial_memory, inject, run_inputs, sense
 from .result import SimResult
-from .rollout import BACKENDS, DEFAULT_CHUNK, _chunked, _python_loop, held_inputs, rollout_function, rollout_source
+from .rollout import BACKENDS, DEFAULT_CHUNK, _chunked, _python_loop, compile_rollout, held_inputs, rollout_function
 from .scenario import Scenario
 from .sensors import SensorModel
 
@@ -381,16 +381,12 @@ class ClosedLoop:
         return self._built[key]
 
     def compiled(self, n_steps: int, *, expand: bool = True, cache_dir=None) -> CompiledFunction:
-        """The rollout of :meth:`rollout`'s signature as C (:func:`workbench.simulation.rollout.rollout_source`:
-        the step's code in a loop, no ``mapaccum``), compiled to a shared library (cached,
-        :mod:`workbench.simulation.build_cache`)."""
+        """:meth:`rollout`'s signature as C, the step in a loop (:func:`~workbench.simulation.rollout.compile_rollout`)."""
         key = ("compiled", int(n_steps), bool(expand), None if cache_dir is None else str(cache_dir))
         if key not in self._built:
             n = check_int(n_steps, "n_steps", 1)
-            name = f"{self.name}_rollout{n}{'' if expand else '_mx'}{self._tag}"
-            src = rollout_source(self.step_function(expand), n, name,
-                                 "winds" if self.sensors.is_ideal else "exos", self._held)
-            self._built[key] = compile_source(name, src, cache_dir=cache_dir)
+            self._built[key] = compile_rollout(self.step_function(expand), n, f"{self.name}_rollout{n}{'' if expand else '_mx'}{self._tag}",
+                                               "winds" if self.sensors.is_ideal else "exos", self._held, cache_dir=cache_dir)
         return self._built[key]
 
     # ------------------------------------------------------------------ running

@@ -32,12 +32,14 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SimulationError
+from .build_cache import CompiledFunction, compile_source
 from ..model.linearization import REF_SIZE
 from .plant_vector import N_PLANT_PARAMETERS
 
 __all__ = [
     "BACKENDS",
     "DEFAULT_CHUNK",
+    "compile_rollout",
     "reference_samples",
     "rollout_source",
 ]
@@ -196,6 +198,13 @@ CASADI_SYMBOL_EXPORT int {name}_work_bytes(casadi_int *sz_arg, casadi_int* sz_re
 }}
 """)
     return "\n".join(lines)
+
+
+def compile_rollout(step: ca.Function, n: int, name: str, per_sample: str = "winds",
+                    held: list[tuple[str, int]] = (), *, cache_dir=None) -> CompiledFunction:
+    """:func:`rollout_source` compiled to a shared library and loaded (cached by its source,
+    :func:`workbench.simulation.build_cache.compile_source`)."""
+    return compile_source(name, rollout_source(step, n, name, per_sample, held), cache_dir=cache_dir)
 
 
 def held_inputs(loop, plant=None, gains=None) -> list[np.ndarray]:
