@@ -22,8 +22,7 @@ import hashlib
 import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
+from concurrent.futures import as_completed
 from os import PathLike
 from pathlib import Path
 
@@ -33,6 +32,7 @@ from ..simulation.rollout import DEFAULT_CHUNK
 from ..study.loading import Study, load_study
 from ..study.run import StudyResult, run_design
 from .manifest import MANIFEST, check_campaign_directory, read_manifest, write_manifest
+from .pool import worker_pool
 from .rows import RESULTS, RowWriter, infrastructure_row, is_failed, read_rows, unique_rows, write_sorted
 from .sampling import draw_sample, sample_sensors
 from .shipping import WorkerKit, pack_kit, ship_loop
@@ -342,8 +342,7 @@ def _execute(study, study_path, shash, seed, n_samples, tasks, rows, missing, re
         else:
             n = workers or os.cpu_count() or 1
             init = {} if kit is None else {"initializer": install_kit, "initargs": kit}
-            pool = ProcessPoolExecutor(max_workers=n, mp_context=get_context("spawn"), **init)
-            try:
+            with worker_pool(n, **init) as pool:  # on an error or Ctrl-C it does not wait for the queued tasks
                 if kit is None:
                     futures = {pool.submit(run_samples, str(study_path), shash, int(seed), sids, names, cache): (sids, names)
                                for sids, names in tasks}
@@ -357,8 +356,6 @@ def _execute(study, study_path, shash, seed, n_samples, tasks, rows, missing, re
                         lost(*futures[fut], "a local worker process", exc)
                         continue
                     take(got)
-            finally:  # on an error or Ctrl-C do not wait for the queued tasks
-                pool.shutdown(wait=True, cancel_futures=True)
     finally:
         writer.close()
     return rows

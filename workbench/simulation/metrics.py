@@ -38,6 +38,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .. import signals as sig
 from ..model.helicopter import COMMAND_NAMES
 from ..notebook import html_fields
 
@@ -320,16 +321,21 @@ def actuation_indices(u, sample_time: float, *, lower=None, upper=None, rate_lim
         return dict(rms_rate=nan4, total_variation=nan4, at_amplitude_limit=nan4, at_rate_limit=nan4,
                     high_frequency_power=nan4, high_frequency_cutoff=tuple(float(c) for c in cut),
                     actuation="ok", actuation_detail="not measured: fewer than two commands in the window")
-    du = np.diff(u, axis=0)
-    rate = du / ts
-    rms_rate = np.sqrt(np.mean(rate**2, axis=0))
-    tv = np.sum(np.abs(du), axis=0) / (du.shape[0] * ts)
+    # one row per command: numpy reduces a contiguous row pairwise, a (K, 4) column with a
+    # stride (measured: the reductions of the column layout took half of this function)
+    uT = np.ascontiguousarray(u.T)
+    du = np.diff(uT, axis=1)
+    adu = np.abs(du)
+    n_du = du.shape[1]
+    rms_rate = np.sqrt(np.einsum("ij,ij->i", du, du) / n_du) / ts
+    tv = adu.sum(axis=1) / (n_du * ts)
     span = np.full(4, DEFAULT_COMMAND_RANGE)
     if lower is not None and upper is not None:
-        lo = np.asarray(lower, float).reshape(4)
-        hi = np.asarray(upper, float).reshape(4)
+        lo = np.asarray(lower, float).reshape(4, 1)
+        hi = np.asarray(upper, float).reshape(4, 1)
         tol = 1e-12 * np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi)))
-        at_amp = ((u <= lo + tol) | (u >= hi - tol)).mean(axis=0)
+        at_amp = np.count_nonzero((uT <= lo + tol) | (uT >= hi - tol), axis=1) / uT.shape[1]
+        lo, hi = lo.ravel(), hi.ravel()
         finite = np.isfinite(hi - lo) & (hi > lo)
         span[finite] = (hi - lo)[finite]
     else:
@@ -337,11 +343,11 @@ def actuation_indices(u, sample_time: float, *, lower=None, upper=None, rate_lim
     at_rate = np.zeros(4)
     if rate_limit is not None:
         r = np.asarray(rate_limit, float).reshape(4)
-        limited = np.isfinite(r)
-        at_rate[limited] = (np.abs(rate[:, limited]) >= r[limited] * (1.0 - RATE_TOLERANCE)).mean(axis=0)
-    f, p = _periodogram(u, ts)
-    total = p.sum(axis=0)
-    above = np.array([p[f > cut[i], i].sum() for i in range(4)])
+        for i in np.flatnonzero(np.isfinite(r)):  # |du| / Ts >= R (1 - tol), as a step bound
+            at_rate[i] = np.count_nonzero(adu[i] / ts >= r[i] * (1.0 - RATE_TOLERANCE)) / n_du
+    f, p = _periodogram(uT, ts)
+    total = p.sum(axis=1)
+    above = np.array([p[i, f > cut[i]].sum() for i in range(4)])
     hf = np.divide(above, total, out=np.zeros(4), where=total > 0)
     verdict, detail = _verdict(hf, tv / span, at_amp, at_rate, cut, tv, span)
     tup = lambda a: tuple(float(v) for v in a)
@@ -350,21 +356,22 @@ def actuation_indices(u, sample_time: float, *, lower=None, upper=None, rate_lim
                 actuation=verdict, actuation_detail=detail)
 
 
-def _periodogram(u: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
-    """One-sided boxcar periodogram of the columns of ``u``, mean removed, up to a constant.
+def _periodogram(uT: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided boxcar periodogram of the rows of ``uT`` (one command per row), mean
+    removed, up to a constant.
 
-    What ``scipy.signal.periodogram(u, fs=1/ts, window="boxcar", detrend="constant",
-    scaling="density", axis=0)`` computes, without its density scale (it cancels in the
+    What ``scipy.signal.periodogram(uT, fs=1/ts, window="boxcar", detrend="constant",
+    scaling="density", axis=1)`` computes, without its density scale (it cancels in the
     ratio the index takes) and at a third of its cost (the tuner computes it per candidate):
     ``|rfft(u - mean)|^2``, the bins other than DC and Nyquist doubled (the one-sided sum).
     """
-    n = u.shape[0]
-    X = np.fft.rfft(u - u.mean(axis=0), axis=0)
+    n = uT.shape[1]
+    X = np.fft.rfft(uT - uT.mean(axis=1, keepdims=True), axis=1)
     p = X.real**2 + X.imag**2
     if n % 2:
-        p[1:] *= 2.0
+        p[:, 1:] *= 2.0
     else:
-        p[1:-1] *= 2.0
+        p[:, 1:-1] *= 2.0
     return np.fft.rfftfreq(n, d=ts), p
 
 
@@ -384,12 +391,6 @@ def _verdict(hf, swings, at_amp, at_rate, cut, tv, span) -> tuple[str, str]:
         return "saturated", f"{names[i]}: at its {which} limit {100 * limit[i]:.3g} % of the window"
     i = int(np.argmax(hf))
     return "ok", f"largest high-frequency power {names[i]} {100 * hf[i]:.3g} %, at a limit at most {100 * limit.max():.3g} %"
-
-
-def _rms(a: np.ndarray, axis=None) -> float | np.ndarray:
-    if a.size == 0:
-        return math.nan if axis is None else np.full(a.shape[1], math.nan)
-    return np.sqrt(np.mean(np.square(a), axis=axis))
 
 
 def compute_metrics(result, *, window_start: float | None = None) -> Metrics:
@@ -414,25 +415,32 @@ def compute_metrics(result, *, window_start: float | None = None) -> Metrics:
         window_start = default_window_start(t)
     window_start = float(window_start)
     n_valid = result.valid_samples  # plant samples 0..n_valid-1 are before the divergence
-    e = result.position_error[:n_valid]
-    en = np.linalg.norm(e, axis=1)
+    x, ref = np.asarray(result.x), np.asarray(result.ref)
+    # one row per axis or command (contiguous rows reduce pairwise and fast; see actuation_indices)
+    eT = np.ascontiguousarray((x[:n_valid, sig.P] - ref[:n_valid, sig.REF_P]).T)
+    en2 = np.einsum("ij,ij->j", eT, eT)
+    en = np.sqrt(en2)
     ey = result.yaw_error[:n_valid]
     tv = t[:n_valid]
     u = np.asarray(result.u)[: min(n_valid, result.n_steps)]
+    uT = np.ascontiguousarray(u.T)
     in_window = tv >= window_start - 1e-12
 
-    rms = float(_rms(en))
-    axes = tuple(float(v) for v in _rms(e, axis=0))
-    rms_w = float(_rms(en[in_window]))
-    du = np.abs(np.diff(u, axis=0))
-    chat = tuple(float(v) for v in (du.mean(axis=0) if du.shape[0] else np.full(4, math.nan)))
+    def rms_rows(a):  # RMS of each row; NaN for no samples
+        return np.sqrt(np.einsum("ij,ij->i", a, a) / a.shape[1]) if a.shape[1] else np.full(a.shape[0], math.nan)
+
+    rms = math.sqrt(en2.mean()) if en2.size else math.nan
+    axes = tuple(float(v) for v in rms_rows(eT))
+    rms_w = math.sqrt(en2[in_window].mean()) if np.any(in_window) else math.nan
+    du = np.abs(np.diff(uT, axis=1))
+    chat = tuple(float(v) for v in (du.mean(axis=1) if du.shape[1] else np.full(4, math.nan)))
     lo, hi = result.actuator_lower, result.actuator_upper
     if lo is not None and hi is not None and u.shape[0]:
-        lo = np.asarray(lo, float)
-        hi = np.asarray(hi, float)
+        lo = np.asarray(lo, float).reshape(4, 1)
+        hi = np.asarray(hi, float).reshape(4, 1)
         tol = 1e-12 * np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi)))
-        at = (u <= lo + tol) | (u >= hi - tol)
-        sat = tuple(float(v) for v in at.mean(axis=0))
+        at = (uT <= lo + tol) | (uT >= hi - tol)
+        sat = tuple(float(v) for v in np.count_nonzero(at, axis=1) / uT.shape[1])
     else:
         sat = (0.0, 0.0, 0.0, 0.0)
     settings = getattr(result, "settings", None) or {}
@@ -450,10 +458,10 @@ def compute_metrics(result, *, window_start: float | None = None) -> Metrics:
         window_start=window_start,
         max_position_error=float(en.max()) if en.size else math.nan,
         final_position_error=float(en[-1]) if en.size else math.nan,
-        rms_yaw_error=float(_rms(ey)),
+        rms_yaw_error=math.sqrt(float(np.einsum("i,i->", ey, ey)) / ey.size) if ey.size else math.nan,
         max_yaw_error=float(np.abs(ey).max()) if ey.size else math.nan,
-        rms_control=tuple(float(v) for v in _rms(u, axis=0)),  # type: ignore[arg-type]
-        rms_control_total=float(_rms(np.linalg.norm(u, axis=1))) if u.shape[0] else math.nan,
+        rms_control=tuple(float(v) for v in rms_rows(uT)),  # type: ignore[arg-type]
+        rms_control_total=math.sqrt(float(np.einsum("ij,ij->", uT, uT)) / uT.shape[1]) if u.shape[0] else math.nan,
         chattering=chat,  # type: ignore[arg-type]
         chattering_total=float(sum(chat)),
         saturation_fraction=sat,  # type: ignore[arg-type]

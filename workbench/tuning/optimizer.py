@@ -50,15 +50,15 @@ import math
 import os
 import pickle
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm
 
+from ..campaign.pool import worker_pool
 from ..config import check_int, check_real, check_seed
 from ..errors import ConfigError, SimulationError
 
@@ -490,11 +490,8 @@ def local_map(fn: Callable[[Any], Any], items: Iterable[Any], workers: int | Non
     n = check_int(workers or os.cpu_count() or 1, "workers", 1)
     if n == 1:
         return [fn(x) for x in items]
-    pool = ProcessPoolExecutor(max_workers=min(n, max(1, len(items))), mp_context=get_context("spawn"))
-    try:
+    with worker_pool(min(n, max(1, len(items)))) as pool:  # on an error or Ctrl-C the queued items do not run
         return list(pool.map(fn, items))
-    finally:  # on an error or Ctrl-C do not run the queued items
-        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def dask_map(fn: Callable[[Any], Any], items: Iterable[Any], scheduler_address) -> list:
