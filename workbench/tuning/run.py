@@ -11,6 +11,7 @@ whole of ``verify`` on it in the study's scenario. A candidate whose design does
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -24,6 +25,7 @@ import numpy as np
 
 from ..config import read_yaml_file
 from ..errors import ConfigError
+from ..campaign.pool import worker_pool
 from ..campaign.sampling import draw_sample
 from ..design import load_design
 from ..simulation import ClosedLoop
@@ -232,12 +234,10 @@ def tune_design(
     space = SearchSpace(params)
     initial_eval = _jsonable(problem.evaluate(problem.initial, simulate_inadmissible=True))
     n_workers = max(1, int(workers or os.cpu_count() or 1))
+    pools = contextlib.ExitStack()
     pool = None
     if not scheduler and n_workers > 1:  # one pool for the whole run: each worker builds its problem once
-        from concurrent.futures import ProcessPoolExecutor
-        from multiprocessing import get_context
-
-        pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=get_context("spawn"))
+        pool = pools.enter_context(worker_pool(n_workers))
 
     def batch(cands: list) -> list:
         items = [(settings, cache_dir, np.asarray(c.values, dtype=float)) for c in cands]
@@ -255,8 +255,7 @@ def tune_design(
         result = tune(space, batch, seed=settings.seed, budget=settings.budget, popsize=settings.popsize,
                       state_dir=out / "state", resume=resume, progress=bar)
     finally:
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
+        pools.close()
         if bar is not None and hasattr(bar, "close"):
             bar.close()
     ranked = sorted((e for e in result.evaluations if e.feasible and math.isfinite(e.objective)),
