@@ -35,12 +35,13 @@ def assemble_result(loop, name, t, x0, c0, refs, winds, raw, settings, timing, k
     n_phys = loop.layout.n_physical
     N = U.shape[0]
     x = np.vstack([x0[None, :n_phys], X[:, :n_phys]])
-    cs = np.vstack([c0[None, :], C])
+    cs = np.vstack([c0[None, :], C]) if keep_cs else None
     status = np.rint(STATUS.reshape(N)).astype(np.int64)
     health = np.rint(HEALTH.reshape(N)).astype(np.int64)
-    aux = np.array(AUX, dtype=float)
-    u = np.array(U, dtype=float)
-    meas = np.array(raw[6], dtype=float) if len(raw) > 6 else None
+    # the rollout's own output arrays (``_chunked`` and ``_python_loop`` allocate them per run): not copied
+    aux = np.asarray(AUX, dtype=float)
+    u = np.asarray(U, dtype=float)
+    meas = np.asarray(raw[6], dtype=float) if len(raw) > 6 else None
     bad = np.flatnonzero(health != HEALTH_OK)
     k = None
     code = HEALTH_OK
@@ -55,7 +56,8 @@ def assemble_result(loop, name, t, x0, c0, refs, winds, raw, settings, timing, k
     if k is not None:
         reason = divergence_reason(loop, code, k, x, refs, u, status)
         x[k + 1:] = np.nan
-        cs[k + 1:] = np.nan
+        if cs is not None:
+            cs[k + 1:] = np.nan
         u[k:] = np.nan
         aux[k:] = np.nan
         if meas is not None:
@@ -69,7 +71,7 @@ def assemble_result(loop, name, t, x0, c0, refs, winds, raw, settings, timing, k
         diverged=k is not None, divergence_time=None if k is None else float(t[k]),
         divergence_index=k, divergence_reason=reason, settings=settings,
         state_names=tuple(loop.plant.state_names) + tuple(act.state_names),
-        controller_state=cs if keep_cs else None,
+        controller_state=cs,
         controller_state_names=tuple(loop.controller.state_names) if keep_cs else (),
         actuator_lower=af.actuator_lower, actuator_upper=af.actuator_upper, timing=timing,
         actuator_rate_limit=None if np.all(np.isinf(act.rate_limits)) else act.rate_limits,
