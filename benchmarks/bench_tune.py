@@ -89,13 +89,11 @@ def main(argv=None) -> int:
         per_min_1 = 60.0 * len(cands) / one_core
 
         # the same over W worker processes (each builds its problem once, from the cache)
-        from concurrent.futures import ProcessPoolExecutor
-        from multiprocessing import get_context
-
+        from workbench.campaign.pool import worker_pool
         from workbench.tuning.optimizer import local_map
 
         items = [(settings, str(cache), c) for c in cands]
-        with ProcessPoolExecutor(max_workers=args.workers, mp_context=get_context("spawn")) as pool:
+        with worker_pool(args.workers) as pool:
             # one pool for the run, as tune_design keeps it: each worker builds its problem once
             local_map(evaluate_gains, items[: 4 * args.workers], executor=pool)  # warm-up: not timed
             t0 = time.perf_counter()

@@ -151,3 +151,26 @@ def test_a_reference_of_the_wrong_size_is_refused():
 
     with pytest.raises(SimulationError, match=r"must map a scalar t to ref \(18\)"):
         reference_samples(Short(), np.arange(3.0))
+
+
+def test_the_rewritten_c_gives_the_bits_of_casadis_own_evaluation(tmp_path):
+    """Source: CasADi's virtual machine (C++ ``std::fmax``, ``std::fmin`` and its own
+    ``if_else``), an independent evaluation of the same Function. The C that
+    `without_branches` rewrites (a bit-mask select for ``if_else(c, b, 0)``, ``fmax`` and
+    ``fmin`` inline) gives the same bits on every pair of special values: signed zeros
+    (glibc keeps the first of a tie), infinities, NaN, subnormals."""
+    from workbench.simulation.build_cache import generate_source
+    from workbench.simulation.rollout import without_branches
+
+    x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    f = ca.Function("sel", [x, y], [ca.vertcat(ca.if_else(x, y, 0), ca.fmax(x, y), ca.fmin(x, y),
+                                                ca.if_else(x < y, x * y, 0))])
+    src = without_branches(generate_source(f))
+    assert "wb_if_else_zero(" in src and "return fmax(x, y);" not in src and "return fmin(x, y);" not in src
+    built = compile_source("sel", src, cache_dir=tmp_path).function
+    special = [0.0, -0.0, 1.0, -1.0, 2.5, np.inf, -np.inf, np.nan, 1e-310, -1e-310]
+    a = np.array([p for p in special for _ in special])
+    b = np.array([q for _ in special for q in special])
+    want = np.asarray(f.map(a.size)(a[None, :], b[None, :]))
+    got = np.asarray(built.map(a.size)(a[None, :], b[None, :]))
+    assert want.tobytes() == got.tobytes()

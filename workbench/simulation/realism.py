@@ -194,8 +194,9 @@ def inject(command, excitation, lower=None, upper=None):
 def run_inputs(scenario, t: np.ndarray, Ts: float, sensors: SensorModel, layout: LoopLayout, excited: bool,
                memo: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(refs, winds, exo)`` of a run at the sample times ``t`` (N + 1 of them): the reference
-    at every ``t`` (sampled once per reference and horizon), the scenario's wind samples (the
-    last 16 kept: a tuner repeats its scenarios) and the loop's ``exo`` input, N rows each.
+    at every ``t`` (sampled once per reference and horizon), the scenario's wind samples and,
+    with sensors, the loop's ``exo`` input (the last 16 of each kept: a tuner repeats its
+    scenarios), N rows each.
     ``memo`` is the loop's dict of built things (read-only arrays are kept in it)."""
     N = len(t) - 1
     rkey = ("reference_samples", id(scenario.reference), N, Ts)
@@ -213,5 +214,13 @@ def run_inputs(scenario, t: np.ndarray, Ts: float, sensors: SensorModel, layout:
         winds_memo.pop(next(iter(winds_memo)))
     if sensors.is_ideal and not excited:
         return hit[1], winds, winds
-    excitation = scenario.excitation_samples(t[:N]) if excited else None
-    return hit[1], winds, exogenous_samples(winds, sensors, layout, excitation)
+    if excited:
+        return hit[1], winds, exogenous_samples(winds, sensors, layout, scenario.excitation_samples(t[:N]))
+    exo_memo, ekey = memo.setdefault("exo_samples", {}), (wkey, sensors, layout.held)
+    if (exo := exo_memo.pop(ekey, None)) is None:  # the noise of 12 channels: milliseconds per run
+        exo = exogenous_samples(winds, sensors, layout)
+        exo.setflags(write=False)
+    exo_memo[ekey] = exo
+    if len(exo_memo) > 16:
+        exo_memo.pop(next(iter(exo_memo)))
+    return hit[1], winds, exo

@@ -28,6 +28,8 @@ Backends (:data:`BACKENDS`):
 
 from __future__ import annotations
 
+import re
+
 import casadi as ca
 import numpy as np
 
@@ -42,6 +44,7 @@ __all__ = [
     "compile_rollout",
     "reference_samples",
     "rollout_source",
+    "without_branches",
 ]
 
 
@@ -94,6 +97,52 @@ def rollout_function(step: ca.Function, n: int, name: str, per_sample: str = "wi
     return ca.Function(name, ins, acc(*args), names, ["X", "CTRL", "U", "AUX", "STATUS", "HEALTH", "MEAS"][: step.n_out()])
 
 
+#: What :func:`without_branches` puts before CasADi's helpers: a select by bit mask.
+_SELECT = """
+#include <stdint.h>
+#include <string.h>
+/* workbench: (c ? b : 0) without a branch: the bits of b where c != 0 (NaN counts as true), else +0 */
+static casadi_real wb_if_else_zero(casadi_real c, casadi_real b) {
+  uint64_t m = -(uint64_t)(c != 0), u;
+  memcpy(&u, &b, sizeof u);
+  u &= m;
+  memcpy(&b, &u, sizeof b);
+  return b;
+}
+"""
+#: CasADi's C99 fmax and fmin call the C library; the same values inline (glibc's: a NaN
+#: argument gives the other one, a tie the first; tests/test_rollout.py checks the special values).
+_MINMAX = (("  return fmax(x, y);", "  return x != x ? y : (y != y ? x : (x >= y ? x : y));"),
+           ("  return fmin(x, y);", "  return x != x ? y : (y != y ? x : (x <= y ? x : y));"))
+_IF_ELSE_ZERO = re.compile(r"\((a\d+)\?(a\d+):0\)")
+
+
+def without_branches(src: str) -> str:
+    """CasADi's C of an SX Function with the same numbers and fewer branches and calls.
+
+    Two rewrites of the generated text, each giving the same bits as what it replaces:
+
+    * ``(c?b:0)`` (CasADi's code of ``if_else(c, b, 0)``, ``OP_IF_ELSE_ZERO``) becomes a
+      select by a bit mask. gcc compiles the ternary to a branch, and in a loop with
+      rate limits, quantisation or sensor noise the condition changes from sample to
+      sample: mispredicted branches. Measured on the realistic PP + output ISM loop
+      (benchmarks/realism.py): about 7 % of its rollout.
+    * the bodies of ``casadi_fmax`` / ``casadi_fmin``: a call of the C library's
+      ``fmax`` / ``fmin`` becomes the same comparison inline (glibc's semantics: the other
+      argument for a NaN, the first for a tie, so +0 and -0 come out as glibc's).
+
+    A text without these patterns is returned unchanged.
+    """
+    for a, b in _MINMAX:
+        src = src.replace(a, b)
+    if not _IF_ELSE_ZERO.search(src):
+        return src
+    head = "/* Symbol visibility in DLLs */"
+    if head not in src:
+        return src
+    return _IF_ELSE_ZERO.sub(r"wb_if_else_zero(\1,\2)", src.replace(head, _SELECT + "\n" + head, 1))
+
+
 def rollout_source(step: ca.Function, n: int, name: str, per_sample: str = "winds",
                    held: list[tuple[str, int]] = ()) -> str:
     """The C source of a rollout of ``n`` samples of ``step``: :func:`rollout_function`'s
@@ -126,7 +175,7 @@ def rollout_source(step: ca.Function, n: int, name: str, per_sample: str = "wind
         raise SimulationError(f"the step's first two outputs ({outs[:2]}) must be its first two inputs' ({ins[:2]}) next values")
     cg = ca.CodeGenerator(name, {"with_header": False})
     cg.add(step)
-    body = cg.dump()
+    body = without_branches(cg.dump())
     nx, nc = outs[0], outs[1]
     in_names = ["x0", "ctrl_state0", "refs", per_sample] + [h for h, _ in held]
     out_names = ["X", "CTRL", "U", "AUX", "STATUS", "HEALTH", "MEAS"][: step.n_out()]
