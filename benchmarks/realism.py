@@ -12,8 +12,8 @@ the library is built and one run made before timing, so compile time is excluded
 
 Printed: the median of ``--repeat`` runs of each (the rollout alone: the compiled chunk
 Function over the horizon on prepared inputs, which is what ``SimResult.timing["run"]``
-times; and the whole ``ClosedLoop.run`` call), their ratio against the ideal baseline, and the sizes that
-explain it (SX instructions per sample, loop state, exo input width, C source size). The runs
+times, in wall time and in this process's CPU time; and the whole ``ClosedLoop.run`` call),
+their ratio against the ideal baseline, and the sizes that explain it (SX instructions per sample, loop state, exo input width, C source size). The runs
 of the two loops are interleaved, so that a change of the shared machine's load hits both.
 
 Run:  .venv/bin/python benchmarks/realism.py [--repeat 15] [--duration 30]
@@ -83,7 +83,7 @@ def main(argv=None) -> int:
             assert not first.diverged, (name, first.divergence_reason)
             loops[name] = (loop, sc)
             rows[name] = dict(
-                run=[], total=[], build=t_build,
+                run=[], cpu=[], total=[], build=t_build,
                 sx=loop.step_expanded.n_instructions(), n_state=loop.layout.n_total, n_exo=loop.n_exo,
                 n_ctrl=loop.controller.n_state, c_bytes=comp.source_size, N=sc.n_steps(loop.sample_time),
             )
@@ -102,25 +102,31 @@ def main(argv=None) -> int:
         for _ in range(args.repeat):
             for name, (loop, sc) in loops.items():
                 f, x0, c0, refs, exo = inputs[name]
-                t0 = time.perf_counter()
+                t0, c0_cpu = time.perf_counter(), time.process_time()
                 _chunked(f, DEFAULT_CHUNK, x0, c0, refs, exo)
+                rows[name]["cpu"].append(time.process_time() - c0_cpu)
                 rows[name]["run"].append(time.perf_counter() - t0)
                 t0 = time.perf_counter()
                 loop.run(sc, backend="compiled", cache_dir=tmp)
                 rows[name]["total"].append(time.perf_counter() - t0)
         for row in rows.values():
             row["run"], row["total"] = statistics.median(row["run"]), statistics.median(row["total"])
+            row["cpu"] = statistics.median(row["cpu"])
     base = rows["ideal"]
     print(f"design {args.design}, {base['N']} samples ({args.duration:g} s at 1 ms), compiled rollout, "
           f"chunk {DEFAULT_CHUNK}, median of {args.repeat}")
-    print(f"{'loop':10s} {'rollout':>11s} {'ratio':>6s} {'run()':>11s} {'ratio':>6s} {'SX/sample':>9s} "
-          f"{'x':>3s} {'ctrl':>4s} {'exo':>3s} {'C bytes':>9s} {'build':>9s}")
+    print(f"{'loop':10s} {'rollout':>11s} {'ratio':>6s} {'CPU':>11s} {'ratio':>6s} {'run()':>11s} {'ratio':>6s} "
+          f"{'SX/sample':>9s} {'x':>3s} {'ctrl':>4s} {'exo':>3s} {'C bytes':>9s} {'build':>9s}")
     for name, r in rows.items():
-        print(f"{name:10s} {ms(r['run'])} {r['run'] / base['run']:6.2f} {ms(r['total'])} "
-              f"{r['total'] / base['total']:6.2f} {r['sx']:9d} {r['n_state']:3d} {r['n_ctrl']:4d} {r['n_exo']:3d} "
-              f"{r['c_bytes']:9d} {r['build']:8.1f}s")
-    ratio = rows["realistic"]["run"] / base["run"]
-    print(f"realistic / ideal rollout: {ratio:.2f}x (target <= 1.5x: {'met' if ratio <= 1.5 else 'NOT met'})")
+        print(f"{name:10s} {ms(r['run'])} {r['run'] / base['run']:6.2f} {ms(r['cpu'])} {r['cpu'] / base['cpu']:6.2f} "
+              f"{ms(r['total'])} {r['total'] / base['total']:6.2f} {r['sx']:9d} {r['n_state']:3d} {r['n_ctrl']:4d} "
+              f"{r['n_exo']:3d} {r['c_bytes']:9d} {r['build']:8.1f}s")
+    wall = rows["realistic"]["run"] / base["run"]
+    cpu = rows["realistic"]["cpu"] / base["cpu"]
+    # the verdict on the CPU time of this process: on a shared machine the wall time also
+    # counts the time the process waited for a core; on a quiet one the two agree
+    print(f"realistic / ideal rollout: {cpu:.2f}x CPU time, {wall:.2f}x wall time "
+          f"(target <= 1.5x: {'met' if cpu <= 1.5 else 'NOT met'} on CPU time)")
     return 0
 
 
