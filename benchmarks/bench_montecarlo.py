@@ -3,8 +3,8 @@
 The paper scenario (30 s at 1 ms, flapping, Eq. 37 with a random Delta per sample, the
 Sec. 4 wind, 10 % airframe perturbations) for the six designs of Sec. 4.1. Prints samples
 per second (one sample = all six designs) and ratios against one worker, and extrapolates
-the time of 1000 samples (the target: at most 120 s on 2 cores; 2 workers at least 1.8x
-one). Builds are done once before timing (the compiled closed loops are cached on disk).
+the time of 1000 samples (the tuning issue's target: at most 60 s on 2 cores; 2 workers at
+least 1.8x one). Builds are done once before timing (the compiled closed loops are cached on disk).
 
     .venv/bin/python benchmarks/bench_montecarlo.py [--samples 24]
 """
@@ -72,7 +72,7 @@ def main() -> None:
         print(f"\nsame table for 1 worker, 2 workers and Dask: {tab1 == tab2 == tabd}")
         best = min(results["2 workers"], results["dask 2 workers"])
         how = "measured" if n == 1000 else f"extrapolated linearly from {n} samples, start-up included"
-        print(f"target: 1000 samples in <= 120 s on 2 cores: {'met' if 1000 * best / n <= 120 else 'NOT met'} "
+        print(f"target: 1000 samples in <= 60 s on 2 cores: {'met' if 1000 * best / n <= 60 else 'NOT met'} "
               f"({1000 * best / n:.0f} s, {how})")
         print(f"target: 2 workers >= 1.8x one: {'met' if dt1 / results['2 workers'] >= 1.8 else 'NOT met'} "
               f"({dt1 / results['2 workers']:.2f}x; workers start by importing the package and loading the cached builds, "
