@@ -5,9 +5,9 @@ loads (numpy's, scipy's and CasADi's OpenBLAS, OpenMP) would each start a thread
 and, with a worker per core, contend for the cores the workers use. The worker processes
 are therefore started with :data:`SINGLE_THREAD_ENV` in their environment, as a Dask nanny
 starts its workers (``distributed.nanny.pre-spawn-environ``). A variable the user has set
-is kept. Measured on the paper's tuning evaluation (2 cores, benchmarks/bench_tune.py):
-``numpy.dot`` of a 30 000-sample vector in a worker took 16 ms with the library's threads
-against 0.02 ms with one.
+is kept. Measured here (2 shared cores, two workers each timing ``numpy.dot`` of a 30 000-sample
+vector 300 times, as a run's metrics did): a median of 24 ms with the libraries' own threads,
+0.005 ms with one.
 
 The variables are read by the libraries when they load, that is when the worker starts.
 Python spawns the workers of a :class:`~concurrent.futures.ProcessPoolExecutor` when tasks
