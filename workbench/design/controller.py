@@ -13,7 +13,8 @@
 * ``gains`` (``step_tunable`` only): the laws' numbers named by
   :attr:`Controller.tunable_names` (the sliding laws' alpha and beta, or rho and epsilon),
   inputs instead of constants, so that a new candidate needs no new Function; with
-  :meth:`Controller.tunable_values` it is ``step``.
+  :meth:`Controller.tunable_values` it is ``step``. :meth:`Controller.with_runtime_matrices`
+  adds the laws' matrices (K, G, ...) to ``gains``, for candidates with other nominal designs.
 * ``u_c``: [col, lon, lat, ped], clipped to the airframe's amplitude limits if it has any,
   then moved at most ``rate_limit Ts`` from the previous command if the actuators have rate
   limits (the previous command is then a controller state, ``u_prev[...]``, starting at the
@@ -33,6 +34,7 @@ is built from (:mod:`workbench.verification`). The law is time invariant: time e
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -135,6 +137,26 @@ class Controller:
         is :attr:`step`."""
         return np.concatenate([np.asarray(self.position_law.tunable_values(), dtype=float).reshape(-1),
                                np.asarray(self.yaw_law.tunable_values(), dtype=float).reshape(-1)])
+
+    def with_runtime_matrices(self) -> Controller:
+        """This controller with the laws' matrices in ``gains`` too (``runtime_matrices`` of
+        :class:`~workbench.design.ism.IsmLaw` and :class:`~workbench.design.laws.NominalLaw`:
+        K, G, G (A + B K), (G B)^-1 or (G B)^T, one number per nonzero of this design's
+        matrix): its :attr:`step_tunable` then serves every nominal design of this structure
+        (``workbench tune --nominal``), given :meth:`values_for` of that design's controller.
+        :attr:`step` is unchanged; a law without matrices (BSDO) stays as it is."""
+        def runtime(law):
+            return dataclasses.replace(law, runtime_matrices=True) if hasattr(law, "runtime_matrices") else law
+        return dataclasses.replace(self, position_law=runtime(self.position_law), yaw_law=runtime(self.yaw_law))
+
+    def values_for(self, other: Controller) -> np.ndarray:
+        """The ``gains`` of :attr:`step_tunable` with which it computes ``other``'s law (a
+        controller of another design of this structure, say other poles): the laws'
+        ``values_for``. DesignError when ``other`` cannot be represented (its laws are of
+        another kind or size, or a matrix has a nonzero where this one's is a structural
+        zero)."""
+        return np.concatenate([np.asarray(self.position_law.values_for(other.position_law), dtype=float).reshape(-1),
+                               np.asarray(self.yaw_law.values_for(other.yaw_law), dtype=float).reshape(-1)])
 
     # ------------------------------------------------------------------ the Function
     @cached_property

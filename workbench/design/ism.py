@@ -17,6 +17,7 @@ composes them with the linearization into one Function.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -34,6 +35,7 @@ __all__ = [
     "check_gb",
     "output_manifold",
     "projection_manifold",
+    "runtime_matrix",
     "theorem2_residual",
 ]
 
@@ -127,17 +129,37 @@ class BoundaryLayerLaw:
 SlidingLaw = SecondOrderLaw | BoundaryLayerLaw
 
 
-def _times(k, a):
+def _times(k, a, numbers=None):
     """``k * a`` for a symbolic scalar ``k``, rounded as the baked law's ``c * a`` (constant
     ``c``) is: CasADi folds ``c * (c2 * b)`` with constants into ``(c c2) * b``, so when
     ``a`` is such a product this returns ``(k c2) * b`` (the same numbers as the folded
     constant), else ``k * a``. Keeps the tunable law bit for bit the baked one at the
-    design's numbers (a one-ulp difference grows without bound in a chaotic loop)."""
+    design's numbers (a one-ulp difference grows without bound in a chaotic loop).
+    ``numbers`` (a symbolic vector: the runtime matrices' entries) counts its symbols as
+    such constants ``c2``: they are constants in the baked law."""
     if a.is_op(ca.OP_MUL):
         for i in (0, 1):
-            if a.dep(i).is_constant():
-                return (k * a.dep(i)) * a.dep(1 - i)
+            d = a.dep(i)
+            if d.is_constant() or (numbers is not None and numbers.numel() and d.is_symbolic()
+                                   and ca.depends_on(d, numbers)):
+                return (k * d) * a.dep(1 - i)
     return k * a
+
+
+def runtime_matrix(shape, pattern, values):
+    """An SX matrix of ``shape`` with a nonzero at each ``pattern`` entry (row-major order),
+    holding ``values`` (symbols); structural zeros elsewhere, as the design's DM has."""
+    rows, cols = shape
+    M = ca.SX(rows, cols)
+    for k, (i, j) in enumerate(pattern):
+        M[i, j] = values[k]
+    return M
+
+
+#: The law matrices that ``IsmLaw(runtime_matrices=True)`` takes at run time, in this order:
+#: the nominal gain K (Eq. 20), the manifold G (Eq. 21), G (A + B K) (the integral of Eq. 21)
+#: and (G B)^-1 (the second-order law, Eq. 23) or (G B)^T (the boundary layer).
+LAW_MATRICES = {"second_order": ("K", "G", "G_Acl", "GB_inv"), "boundary_layer": ("K", "G", "G_Acl", "GB_T")}
 
 
 @dataclass(frozen=True)
@@ -148,6 +170,12 @@ class IsmLaw(ErrorLaw):
     second-order law ``w`` (the integral of u1s) and ``s_prev`` (for s' by backward
     difference, Remark 2). On the first sample (``first`` = 1) sigma is set to G e, so
     s(0) = 0 as Eq. (21) requires, and s' = 0.
+
+    ``runtime_matrices`` (default False): the runtime ``gains`` also carry the law's matrices
+    (:data:`LAW_MATRICES`, :meth:`law_matrices`), one number per nonzero of *this* design's
+    matrix (:attr:`matrix_pattern`; names ``P_K[0,1]``, row-major), so that one Function serves
+    every nominal design of this structure (``workbench tune --nominal``). Without ``gains``
+    the law is the baked one either way.
     """
 
     system: ErrorSystem
@@ -155,6 +183,7 @@ class IsmLaw(ErrorLaw):
     G: np.ndarray
     law: SlidingLaw
     prefix: str = ""
+    runtime_matrices: bool = False
 
     @property
     def n_sliding(self) -> int:  # type: ignore[override]
@@ -174,34 +203,120 @@ class IsmLaw(ErrorLaw):
             names += [f"{self.prefix}s_prev[{i}]" for i in range(m)]
         return tuple(names)
 
+    def law_matrices(self) -> dict[str, np.ndarray]:
+        """The law's matrices (:data:`LAW_MATRICES`), the very numbers the baked graph holds:
+        K, G, G (A + B K) as CasADi's product of DM(G) and DM(A + B K), (G B)^-1 by numpy (or
+        (G B)^T)."""
+        sys = self.system
+        GB = self.G @ sys.B
+        acl = ca.DM(sys.A + sys.B @ self.K)
+        out = {"K": np.asarray(self.K, dtype=float), "G": np.asarray(self.G, dtype=float),
+               "G_Acl": np.array(ca.DM(self.G) @ acl, dtype=float)}
+        if isinstance(self.law, SecondOrderLaw):
+            out["GB_inv"] = np.linalg.inv(GB)
+        else:
+            out["GB_T"] = np.array(GB.T, dtype=float)
+        return out
+
+    @cached_property
+    def matrix_pattern(self) -> dict[str, tuple[tuple[int, int], ...]]:
+        """Per law matrix, the entries (row-major) that are runtime numbers with
+        ``runtime_matrices``: the nonzeros of this design's matrix (an entry that is exactly 0
+        is a structural zero of the Function, as the baked graph skips it), except for
+        G (A + B K), whose pattern is the product of the patterns of G and A + B K (every
+        entry the product can make nonzero: the rounding of C (A + B K)^-1 (A + B K) leaves
+        ulps at places that change with the poles or weights)."""
+        mats = self.law_matrices()
+        pattern = {k: v != 0 for k, v in mats.items()}
+        acl = (self.system.A + self.system.B @ self.K) != 0
+        pattern["G_Acl"] = ((pattern["G"].astype(int) @ acl.astype(int)) > 0) | pattern["G_Acl"]
+        return {k: tuple((int(i), int(j)) for i, j in np.argwhere(v)) for k, v in pattern.items()}
+
     @property
-    def tunable_names(self) -> tuple[str, ...]:  # type: ignore[override]
-        """The sliding law's numbers: ``alpha[i]`` of every sliding variable, then ``beta[i]``
-        (second-order law), or ``rho``, ``epsilon`` (boundary layer); prefixed."""
+    def _sliding_names(self) -> tuple[str, ...]:
         if isinstance(self.law, SecondOrderLaw):
             m = self.n_sliding
             return tuple(f"{self.prefix}{g}[{i}]" for g in ("alpha", "beta") for i in range(m))
         return (f"{self.prefix}rho", f"{self.prefix}epsilon")
 
-    def tunable_values(self) -> np.ndarray:
+    @property
+    def tunable_names(self) -> tuple[str, ...]:  # type: ignore[override]
+        """The sliding law's numbers: ``alpha[i]`` of every sliding variable, then ``beta[i]``
+        (second-order law), or ``rho``, ``epsilon`` (boundary layer); prefixed. With
+        ``runtime_matrices`` then the nonzeros of each law matrix (``P_K[0,1]``, ...)."""
+        names = self._sliding_names
+        if self.runtime_matrices:
+            names += tuple(f"{self.prefix}{k}[{i},{j}]" for k, entries in self.matrix_pattern.items()
+                           for i, j in entries)
+        return names
+
+    def _sliding_values(self) -> np.ndarray:
         if isinstance(self.law, SecondOrderLaw):
             m = self.n_sliding
             return np.concatenate([np.broadcast_to(np.asarray(self.law.alpha, dtype=float), (m,)),
                                    np.broadcast_to(np.asarray(self.law.beta, dtype=float), (m,))])
         return np.array([self.law.rho, self.law.epsilon], dtype=float)
 
+    def tunable_values(self) -> np.ndarray:
+        return self.values_for(self)
+
+    def values_for(self, other: "IsmLaw") -> np.ndarray:
+        """The ``gains`` with which this law's Function computes ``other``'s law (another
+        design of the same structure: its sliding gains, and with ``runtime_matrices`` its
+        matrices at this law's :attr:`matrix_pattern`).
+
+        Raises
+        ------
+        DesignError
+            ``other`` is not of this structure (another sliding law or size), or a matrix of
+            ``other`` has a nonzero where this law has a structural zero (that candidate
+            cannot be represented in this Function: it needs its own).
+        """
+        if (not isinstance(other, IsmLaw) or type(other.law) is not type(self.law)
+                or other.G.shape != self.G.shape or other.K.shape != self.K.shape):
+            raise DesignError(f"{self.prefix or 'ISM '}law: the candidate's law is not of this structure "
+                              f"({type(self.law).__name__}, G {self.G.shape[0]}x{self.G.shape[1]})")
+        values = [other._sliding_values()]
+        if self.runtime_matrices:
+            theirs = other.law_matrices()
+            for key, entries in self.matrix_pattern.items():
+                v = theirs[key]
+                outside = v.copy()
+                for i, j in entries:
+                    outside[i, j] = 0.0
+                if np.any(outside != 0):
+                    i, j = (int(x) for x in np.argwhere(outside != 0)[0])
+                    raise DesignError(
+                        f"{self.prefix}{key}[{i},{j}] = {v[i, j]:.17g} is nonzero where the compiled law has a "
+                        f"structural zero (the design's {key}[{i},{j}] is 0): this candidate is not of the "
+                        "loop's structure and needs a loop of its own")
+                values.append(np.array([v[i, j] for i, j in entries], dtype=float))
+        return np.concatenate(values)
+
+    def _runtime(self, gains):
+        """(sliding gains, law matrices) of ``gains``: matrices as DM constants (baked, or
+        ``gains`` without ``runtime_matrices``) or as SX matrices of :attr:`matrix_pattern`."""
+        n = len(self._sliding_names)
+        if gains is None or not self.runtime_matrices:
+            return (None if gains is None else gains[0:n]), {k: ca.DM(v) for k, v in self.law_matrices().items()}
+        mats, at = {}, n
+        for key, entries in self.matrix_pattern.items():
+            shape = self.law_matrices()[key].shape
+            mats[key] = runtime_matrix(shape, entries, [gains[at + k] for k in range(len(entries))])
+            at += len(entries)
+        return gains[0:n], mats
+
     def expressions(self, state, e, first, Ts, gains=None):
         """Eqs. (20)-(23) of one sample; ``gains`` (:attr:`tunable_names`) replaces the
-        sliding law's numbers when given (ErrorLaw.expressions)."""
+        sliding law's numbers (and, with ``runtime_matrices``, its matrices) when given
+        (ErrorLaw.expressions)."""
         gains = self._checked_gains(gains)
+        gains, mat = self._runtime(gains)
         m = self.n_sliding
-        sys = self.system
-        G = ca.DM(self.G)
-        GB = self.G @ sys.B
-        Acl = ca.DM(sys.A + sys.B @ self.K)
+        G = mat["G"]
         sigma = ca.if_else(first, G @ e, state[0:m])
         s = G @ e - sigma
-        u0 = ca.DM(self.K) @ e
+        u0 = mat["K"] @ e
         if isinstance(self.law, SecondOrderLaw):
             w, s_prev = state[m : 2 * m], state[2 * m : 3 * m]
             s_dot = ca.if_else(first, ca.DM.zeros(m), (s - s_prev) / Ts)
@@ -212,10 +327,10 @@ class IsmLaw(ErrorLaw):
                 alpha, beta = gains[0:m], gains[m : 2 * m]
             u1s = -alpha * ca.sign(s_dot + beta * ca.sqrt(ca.fabs(s)) * ca.sign(s))
             w_next = w + Ts * u1s
-            u1 = ca.DM(np.linalg.inv(GB)) @ w_next
+            u1 = mat["GB_inv"] @ w_next
             extra = [w_next, s]
         else:
-            q = ca.DM(GB.T) @ s
+            q = mat["GB_T"] @ s
             # max(||q||, eps) written so that its derivative is finite at q = 0 (the
             # linearised loop, simulation/linear.py; norm_2's is not), same values
             if gains is None:
@@ -223,24 +338,26 @@ class IsmLaw(ErrorLaw):
                 num = -self.law.rho * q
             else:
                 eps = gains[1]
-                num = ca.vertcat(*(_times(-gains[0], q[i]) for i in range(q.numel())))
+                numbers = ca.vertcat(*ca.symvar(mat["GB_T"])) if self.runtime_matrices else None
+                num = ca.vertcat(*(_times(-gains[0], q[i], numbers) for i in range(q.numel())))
             u1 = num / ca.fmax(ca.sqrt(ca.fmax(ca.sumsqr(q), eps**2)), eps)
             extra = []
         # forward Euler on purpose: in steady state it forces G (A + BK) e = 0, i.e. C e = 0
         # with G of Eq. (27) (Theorem 2). The ZOH-exact integral G (Phi + Gamma K - I) e
         # keeps s exactly constant without disturbance but moves the steady output off zero
         # (measured: 4e-3 m under the test's constant disturbance).
-        sigma_next = sigma + Ts * (G @ Acl @ e)
+        sigma_next = sigma + Ts * (mat["G_Acl"] @ e)
         return u0 + u1, ca.vertcat(sigma_next, *extra), s
 
     def held_state(self, state, e, first, Ts, gains=None):
         """Conditional integration (docs/design.md#anti-windup): sigma and, for the
         second-order law, w keep their values (sigma after its first-sample start G e);
         s_prev still takes this sample's s, so s' stays the backward difference of s.
-        The held state does not depend on the gains (``gains`` is only checked)."""
-        self._checked_gains(gains)
+        The held state does not depend on the sliding gains (with ``runtime_matrices`` it
+        takes G from ``gains``)."""
+        gains = self._checked_gains(gains)
+        G = self._runtime(gains)[1]["G"]
         m = self.n_sliding
-        G = ca.DM(self.G)
         sigma = ca.if_else(first, G @ e, state[0:m])
         if isinstance(self.law, SecondOrderLaw):
             return ca.vertcat(sigma, state[m : 2 * m], G @ e - sigma)

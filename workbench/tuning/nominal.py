@@ -28,17 +28,26 @@ that fails:
    it infeasible at stage ``verify``, without simulating, with a violation per failed check
    (the relative shortfall against its threshold, at most 1; :data:`MARGINS_UNKNOWN` when the
    loop is too unstable for verify to compute margins);
-4. the nominal scenario and the draws in the tunable compiled loop of that design, the same
-   objective and constraints as without ``--nominal``
+4. the nominal scenario and the draws in the one compiled loop of the design structure, the
+   same objective and constraints as without ``--nominal``
    (:meth:`workbench.tuning.problem.TuningProblem.evaluate`).
 
 An infeasible candidate's penalty grows with how early it stopped (:data:`RANKING`).
 
-**It recompiles.** K, hence G = C (A + B K)^-1 and every matrix of the law, are constants
-baked into the compiled loop: each new set of knobs compiles its own library (about a
-second; the build cache keeps each one). Making them runtime inputs of the loop is the
-better design and is not done. The designs and loops of the last :data:`CACHE_SIZE` knob
-sets are kept per process.
+**One compiled loop for every candidate.** K, hence G = C (A + B K)^-1, G (A + B K) and
+(G B)^-1 (or (G B)^T), change with the knobs. The loop's controller is the file's own design
+with those matrices in its runtime ``gains`` (:attr:`NominalProblem.structure`,
+``Controller.with_runtime_matrices``: one number per nonzero of the file's matrix, G (A + B K)
+with the product pattern of G and A + B K), so a candidate passes its design's matrices
+(``Controller.values_for``) with its sliding gains and nothing is compiled after the first
+run (tests/test_nominal_runtime.py counts; at a design's own numbers the loop is the baked
+one bit for bit, and a candidate in it is its own baked loop bit for bit). A candidate whose
+matrix had a nonzero where the file's is exactly 0 could not be represented: it is
+infeasible at stage ``nominal`` (constraint ``nominal.structure``, :class:`OutsideStructure`);
+none was found in 300 random candidates of each of the paper's four PP and LQR ISM designs
+(each knob in its box; tests/test_nominal_runtime.py samples 20 of each). Step 3 builds and linearises the candidate's own (baked) loop
+in CasADi's virtual machine, compiling nothing (about 0.7 s, most of it the disk-margin
+sweep). The designs of the last :data:`CACHE_SIZE` knob sets are kept per process.
 """
 
 from __future__ import annotations
@@ -58,17 +67,16 @@ from ..config import validate
 from ..design.build import design_from_spec
 from ..design.spec import DesignSpec
 from ..errors import ConfigError, DesignError, SynthesisError
-from ..simulation import ClosedLoop
 from ..verification import verify
 from .admissible import gain_layout
 from .problem import TuningProblem
 
 __all__ = ["CACHE_SIZE", "KNOB_FACTOR", "MARGINS_UNKNOWN", "POLE_GAP", "RANKING", "Knob", "NominalProblem",
-           "apply_nominal", "nominal_layout", "nominal_names", "pole_separation"]
+           "OutsideStructure", "apply_nominal", "nominal_layout", "nominal_names", "pole_separation"]
 
 KNOB_FACTOR = 10.0  #: the search box of a knob: [value / KNOB_FACTOR, value * KNOB_FACTOR]
 POLE_GAP = 1e-2  #: two poles of a subsystem with |p_i - p_j| <= POLE_GAP max(|p_i|, |p_j|) coincide
-CACHE_SIZE = 8  #: designs and compiled loops kept per process, one per knob set
+CACHE_SIZE = 8  #: designs (and their law matrices) kept per process, one per knob set
 CHANNELS = ("position", "yaw")
 #: The violation of "the margins were not computed" (verify computes them only for a loop that
 #: is asymptotically stable): more than all the margin shortfalls (at most 1 each, 14 checks)
@@ -245,6 +253,34 @@ class NominalProblem:
 
     def __post_init__(self):
         self.slots = gain_layout(self.base.design)
+        self._loops: dict | None = None
+        self._structure = None
+
+    @property
+    def structure(self):
+        """The controller of the design structure (the file's own design, knobs as in the
+        file, ``Controller.with_runtime_matrices``): the one compiled loop's, built once."""
+        if self._structure is None:
+            design = self.design_for(np.concatenate([self.base.initial, self.initial[len(self.base.names):]]),
+                                     with_gains=False)
+            self._structure = design.controller.with_runtime_matrices()
+        return self._structure
+
+    @property
+    def loops(self) -> dict:
+        """The loops every candidate runs in (``TuningProblem.loops``): the base loop with
+        :attr:`structure`'s controller, whose ``gains`` carry the law matrices too."""
+        if self._loops is None:
+            base = self.base.loops["base"]
+            fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(type(base)) if f.init}
+            self._loops = {"base": type(base)(**(fields | {"controller": self.structure, "tunable": True}))}
+        return self._loops
+
+    def _gain_index(self) -> np.ndarray:
+        """Where the sliding gains (``base.names``, the laws' sliding names) sit in the
+        structure's ``gains``."""
+        names = list(self.structure.tunable_names)
+        return np.array([names.index(n) for n in self.base.loops["base"].controller.tunable_names], dtype=int)
 
     # ------------------------------------------------------------------ what a problem shows
     @property
@@ -293,15 +329,22 @@ class NominalProblem:
 
     # ------------------------------------------------------------------ the steps
     def sub(self, knobs: tuple[float, ...]) -> TuningProblem:
-        """The :class:`TuningProblem` of one knob set: its design, its tunable loop (cached)."""
+        """The :class:`TuningProblem` of one knob set: its design, and the one loop of the
+        structure (:attr:`loops`) with this design's law matrices in its ``gains`` (cached).
+
+        Raises OutsideStructure (a DesignError) when the design's matrices have a nonzero
+        where the structure's have a structural zero (``Controller.values_for``)."""
         if knobs in self._subs:
             self._subs.move_to_end(knobs)
             return self._subs[knobs]
         design = self.design_for(np.concatenate([self.base.initial, knobs]), with_gains=False)
-        base_loop = self.base.loops["base"]
-        loop = ClosedLoop.for_scenario(design, self.base.study.scenario, parametric=base_loop.parametric, tunable=True)
-        sub = dataclasses.replace(self.base, design=design, loops={"base": loop},
-                                  gate=functools.partial(self._verify, knobs))
+        try:
+            full = self.structure.values_for(design.controller)
+        except DesignError as exc:
+            raise OutsideStructure(str(exc)) from exc
+        sub = dataclasses.replace(self.base, design=design, loops=self.loops,
+                                  gate=functools.partial(self._verify, knobs),
+                                  loop_gains=functools.partial(_loop_gains, full, self._gain_index()))
         self._subs[knobs] = sub
         while len(self._subs) > CACHE_SIZE:
             self._subs.popitem(last=False)
@@ -342,6 +385,9 @@ class NominalProblem:
         if not any(constraints.values()):
             try:
                 sub = self.sub(knobs)
+            except OutsideStructure as exc:  # a design the one loop cannot represent (module docstring)
+                constraints["nominal.structure"] = 1.0
+                detail = str(exc).splitlines()[0][:300]
             except (DesignError, SynthesisError, ConfigError) as exc:  # the knobs admit no design
                 constraints["nominal.synthesis"] = 1.0
                 detail = str(exc).splitlines()[0][:200]
@@ -358,6 +404,18 @@ class NominalProblem:
             out["violation"] = float(out["violation"]) + RANKING[out["stage"]]
         out["nominal"] = nominal
         return out
+
+
+class OutsideStructure(DesignError):
+    """A candidate's design whose law matrices have a nonzero where the loop's structure has a
+    structural zero: the one compiled loop cannot run it (module docstring)."""
+
+
+def _loop_gains(full: np.ndarray, index: np.ndarray, gains) -> np.ndarray:
+    """The loop's ``gains``: the candidate design's (``full``) with the sliding gains in place."""
+    out = full.copy()
+    out[index] = np.asarray(gains, dtype=float)
+    return out
 
 
 def nominal_names(names) -> tuple[str, ...]:

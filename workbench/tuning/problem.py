@@ -26,8 +26,9 @@ Sec. 4.1.5). It is judged in three steps, cheapest first, and stops at the first
 
 With ``--nominal`` (:mod:`workbench.tuning.nominal`) a candidate also moves the nominal design
 (poles, LQR weights): its :class:`TuningProblem` has that design and a ``gate``, the whole of
-``verify`` on the candidate, run between steps 1 and 2 (stage ``verify``), and its loop is
-compiled for that design.
+``verify`` on the candidate, run between steps 1 and 2 (stage ``verify``), and simulates in the
+one loop of the design structure, whose ``gains`` also carry the law's matrices
+(``Controller.with_runtime_matrices``; ``loop_gains``): no candidate compiles either.
 
 The sampled-loop stability and margins of the realism issue (``verify``'s loop checks) do not
 depend on the second-order law's gains: its sign-law states are removed from the
@@ -116,6 +117,9 @@ class TuningProblem:
     #: after the analytic checks and before any simulation (the whole of verify on the candidate's
     #: design); a non-empty mapping makes the candidate infeasible at stage ``verify``.
     gate: Any = None
+    #: ``--nominal``: ``loop_gains(gains) -> the loop's gains input`` (the sliding gains and the
+    #: candidate design's law matrices, ``Controller.values_for``); None: ``gains`` itself.
+    loop_gains: Any = None
     simulated: int = field(default=0, init=False)
 
     def admissibility(self, gains):
@@ -135,8 +139,11 @@ class TuningProblem:
         """One run of ``case`` with ``gains``: ``(SimResult, Metrics)``."""
         loop = self.loop_for(case)
         self.simulated += 1
+        gains = np.asarray(gains, dtype=float)
+        if self.loop_gains is not None:
+            gains = np.asarray(self.loop_gains(gains), dtype=float)
         res = loop.run(case.scenario, cache_dir=self.cache_dir, keep_controller_state=False,
-                       design_name=self.design.name, plant=case.plant, gains=np.asarray(gains, dtype=float))
+                       design_name=self.design.name, plant=case.plant, gains=gains)
         return res, compute_metrics(res, window_start=self.study.window_start)
 
     def evaluate(self, gains, *, simulate_inadmissible: bool = False) -> dict[str, Any]:

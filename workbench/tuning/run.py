@@ -68,7 +68,8 @@ class TuningSettings:
     nominal : bool
         Also search the nominal design's knobs (poles or LQR weights,
         :mod:`workbench.tuning.nominal`): every candidate builds its design, runs the whole of
-        verify on it before simulating, and compiles its own loop.
+        verify on it before simulating, and runs in the one compiled loop of the design's
+        structure with its law matrices as runtime numbers.
     """
 
     design: str
