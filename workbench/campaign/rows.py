@@ -224,7 +224,8 @@ def read_rows(path: Path) -> list[dict]:
 
 
 class RowWriter:
-    """Appends rows and flushes each one (an interrupted campaign keeps what it ran)."""
+    """Appends rows, each batch flushed and synced to disk (an interrupted campaign keeps
+    what it ran: a task's rows arrive together and are written together)."""
 
     def __init__(self, path: Path):
         new = not path.exists() or path.stat().st_size == 0
@@ -240,7 +241,15 @@ class RowWriter:
             self._fh.flush()
 
     def write(self, row: dict) -> None:
-        self._w.writerow([_format(row[k]) for k in ROW_FIELDS])
+        self.write_rows([row])
+
+    def write_rows(self, rows) -> None:
+        """Append ``rows`` (dicts of ROW_FIELDS), then one flush and one fsync (a few ms
+        each on a disk: once per task, not once per row)."""
+        rows = list(rows)
+        if not rows:
+            return
+        self._w.writerows([_format(r[k]) for k in ROW_FIELDS] for r in rows)
         self._fh.flush()
         os.fsync(self._fh.fileno())
 

@@ -309,11 +309,16 @@ def _execute(study, study_path, shash, seed, n_samples, tasks, rows, missing, re
     writer = RowWriter(results)
 
     def take(new_rows):
+        fresh, seen = [], set()
         for r in new_rows:
             key = (r["sample"], r["design"])
-            if key in by_key and not is_failed(rows[by_key[key]]):  # never twice (a task retried by Dask)
+            if key in seen or (key in by_key and not is_failed(rows[by_key[key]])):  # never twice (a task retried by Dask)
                 continue
-            writer.write(r)
+            seen.add(key)
+            fresh.append(r)
+        writer.write_rows(fresh)  # the task's rows on disk (one fsync) before they count as done
+        for r in fresh:
+            key = (r["sample"], r["design"])
             if key in by_key:
                 rows[by_key[key]] = r  # a failed row run again
             else:
