@@ -381,3 +381,53 @@ def test_random_delta_redraws_the_closed_end_of_its_interval():
     expected = np.full((6, 9), 0.25)
     expected[1, 2], expected[4, 7] = 0.1, -0.2  # row-major order of the boolean mask
     np.testing.assert_array_equal(d, expected)
+
+
+def test_delta_matrix_per_uncertainty_keyword():
+    """delta_matrix's docstring and signature: "paper" is the printed Delta of Eq. (37) (the
+    read-only PAPER_DELTA itself), "none" a 6x9 zero matrix, "random" random_delta(rng) with
+    rng = 0 by default; any other keyword is one ConfigError listing the three
+    (UNCERTAINTIES) and quoting what it found. (Mutation survivors of the fourth session.)"""
+    from workbench.simulation.disturbances import delta_matrix
+
+    assert delta_matrix("paper") is PAPER_DELTA
+    zero = delta_matrix("none")
+    assert zero.shape == (6, 9) and not zero.any()
+    np.testing.assert_array_equal(delta_matrix("random"), random_delta(0))
+    np.testing.assert_array_equal(delta_matrix("random", 5), random_delta(5))
+    with pytest.raises(ConfigError, match=r"^uncertainty: expected one of paper, random, none, found 'Paper'$"):
+        delta_matrix("Paper")
+
+
+def test_lumped_disturbance_stores_checked_matrices_and_names_a_bad_argument(jiang_airframe):
+    """LumpedDisturbance keeps read-only float copies of Delta and B_wind (config.check_matrix:
+    a nested list of integers is stored as the 6x9 float array, and changing the caller's
+    array afterwards changes nothing), and each bad argument is one ConfigError naming it
+    (delta, b_wind, airframe; the argument-checking rule of docs/architecture.md)."""
+    delta = np.zeros((6, 9), dtype=int)
+    delta[0, 0] = 1
+    b = [[0, 0]] * 5 + [[2, 3]]
+    d = LumpedDisturbance(delta, b, jiang_airframe)
+    delta[0, 0] = 7
+    for stored, shape in ((d.delta, (6, 9)), (d.b_wind, (6, 2))):
+        assert isinstance(stored, np.ndarray) and stored.dtype == float and stored.shape == shape
+        assert not stored.flags.writeable
+    assert d.delta[0, 0] == 1.0 and d.b_wind[5].tolist() == [2.0, 3.0]
+    with pytest.raises(ConfigError, match=r"^delta: expected shape \(6, 9\), found \(6, 8\)$"):
+        LumpedDisturbance(np.zeros((6, 8)), np.zeros((6, 2)), jiang_airframe)
+    with pytest.raises(ConfigError, match=r"^b_wind: every entry must be finite$"):
+        LumpedDisturbance(np.zeros((6, 9)), np.full((6, 2), np.nan), jiang_airframe)
+    with pytest.raises(ConfigError, match=r"^airframe: expected an Airframe, found str$"):
+        LumpedDisturbance(np.zeros((6, 9)), np.zeros((6, 2)), "jiang2019")
+
+
+def test_lumped_disturbance_function_takes_an_integer_state_length(jiang_airframe):
+    """LumpedDisturbance.function's nx is an integer >= 12 (its docstring): a float 14.0, a
+    bool and 11 are each one ConfigError naming nx, with the whole message; a numpy integer
+    is an integer (the same cached Function as 14)."""
+    lump = LumpedDisturbance.paper(jiang_airframe)
+    for bad in (14.0, True, 11):
+        with pytest.raises(ConfigError, match=rf"^nx: expected an integer >= 12 \(12 or 14 plant states\), "
+                                              rf"found {bad!r}$"):
+            lump.function(bad)
+    assert lump.function(np.int64(14)) is lump.function(14)
