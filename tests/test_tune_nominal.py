@@ -198,3 +198,25 @@ def test_short_nominal_tune_is_certified(work):
     design = load_design(path)
     eig = np.sort(np.linalg.eigvals(design.position.system.A + design.position.system.B @ design.position.K).real)
     np.testing.assert_allclose(eig, np.sort(np.repeat(spec["position"]["nominal"]["poles"], 3)), rtol=1e-9)
+
+
+def test_a_periodic_loop_without_lti_margins_is_judged_as_verify_judges_it():
+    """Source: verify's own verdicts (workbench.verification): a loop whose sensors read
+    slower than the controller runs is periodic; verify judges it by the spectral radius of
+    its monodromy matrix and states its LTI margins as not computed ("info", not a
+    failure). The tuner's gate must then add no violation; only a loop that is not stable
+    (its margins not computed for that reason) gets MARGINS_UNKNOWN, beside the failed
+    sampled_stability's own shortfall."""
+    from workbench.tuning.nominal import MARGINS_UNKNOWN, verify_violations
+    from workbench.verification.checks import Check
+
+    margins = Check("loop", "margins", float("nan"), "(not computed)", None)
+    periodic = [Check("loop", "sampled_stability", 0.9991, "< 1", True), margins,
+                Check("position", "hurwitz", -1.0, "< 0", True)]
+    assert verify_violations(periodic) == {}
+    unstable = [Check("loop", "sampled_stability", 1.02, "< 1", False), margins]
+    got = verify_violations(unstable)
+    assert got["verify loop/margins (not computed)"] == MARGINS_UNKNOWN
+    assert got["verify loop/sampled_stability"] == pytest.approx(0.02)
+    failing = [Check("loop", "sampled_stability", 0.99, "< 1", True), Check("loop", "phase_margin[lat]", 35.9, ">= 45", False)]
+    assert verify_violations(failing) == {"verify loop/phase_margin[lat]": pytest.approx(9.1 / 45)}

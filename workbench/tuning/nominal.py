@@ -27,7 +27,9 @@ that fails:
    the study's scenario: a failing check (margins, sampled stability, Hurwitz, ...) makes
    it infeasible at stage ``verify``, without simulating, with a violation per failed check
    (the relative shortfall against its threshold, at most 1; :data:`MARGINS_UNKNOWN` when the
-   loop is too unstable for verify to compute margins);
+   loop is too unstable for verify to compute margins; a periodic loop, with sensors slower
+   than the controller, has no LTI margins and is judged by its monodromy matrix, as verify
+   does: :func:`verify_violations`);
 4. the nominal scenario and the draws in the one compiled loop of the design structure, the
    same objective and constraints as without ``--nominal``
    (:meth:`workbench.tuning.problem.TuningProblem.evaluate`).
@@ -72,7 +74,8 @@ from .admissible import gain_layout
 from .problem import TuningProblem
 
 __all__ = ["CACHE_SIZE", "KNOB_FACTOR", "MARGINS_UNKNOWN", "POLE_GAP", "RANKING", "Knob", "NominalProblem",
-           "OutsideStructure", "apply_nominal", "nominal_layout", "nominal_names", "pole_separation"]
+           "OutsideStructure", "apply_nominal", "nominal_layout", "nominal_names", "pole_separation",
+           "verify_violations"]
 
 KNOB_FACTOR = 10.0  #: the search box of a knob: [value / KNOB_FACTOR, value * KNOB_FACTOR]
 POLE_GAP = 1e-2  #: two poles of a subsystem with |p_i - p_j| <= POLE_GAP max(|p_i|, |p_j|) coincide
@@ -232,6 +235,21 @@ def _shortfall(check) -> float:
     return float(min(1.0, max(gap / max(abs(need), 1e-12), 1e-6)))
 
 
+def verify_violations(checks) -> dict[str, float]:
+    """The violations of verify's ``checks`` (step 3 of the module docstring): the shortfall
+    of each failed check, and :data:`MARGINS_UNKNOWN` when the margins were not computed
+    because the sampled loop is not stable. A loop whose sensors read slower than the
+    controller runs is periodic: verify judges it by its monodromy matrix and does not
+    compute the LTI margins for it ("info", not a failure); with ``sampled_stability``
+    passed that is no violation, as verify's own verdict says."""
+    checks = list(checks)
+    failed = {f"verify {c.channel}/{c.name}": _shortfall(c) for c in checks if c.passed is False}
+    stable = any(c.name == "sampled_stability" and c.passed is True for c in checks)
+    if not stable and any(c.name == "margins" and c.passed is None for c in checks):
+        failed["verify loop/margins (not computed)"] = MARGINS_UNKNOWN
+    return failed
+
+
 @dataclass
 class NominalProblem:
     """The tuning problem of ``--nominal`` (module docstring): the :class:`TuningProblem` of
@@ -354,11 +372,7 @@ class NominalProblem:
         """Step 3: the failed checks of the whole verify on the candidate's design."""
         self.verified += 1
         design = self.design_for(np.concatenate([np.asarray(gains, dtype=float), knobs]))
-        ver = verify(design, self.base.study.scenario)
-        failed = {f"verify {c.channel}/{c.name}": _shortfall(c) for c in ver.checks if c.passed is False}
-        if any(c.name == "margins" and c.passed is None for c in ver.checks):
-            failed["verify loop/margins (not computed)"] = MARGINS_UNKNOWN
-        return failed
+        return verify_violations(verify(design, self.base.study.scenario).checks)
 
     def admissibility(self, values):
         gains, knobs = self.split(values)
