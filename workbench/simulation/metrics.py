@@ -417,7 +417,8 @@ def compute_metrics(result, *, window_start: float | None = None) -> Metrics:
     n_valid = result.valid_samples  # plant samples 0..n_valid-1 are before the divergence
     x, ref = np.asarray(result.x), np.asarray(result.ref)
     # one row per axis or command (contiguous rows reduce pairwise and fast; see actuation_indices)
-    eT = np.ascontiguousarray((x[:n_valid, sig.P] - ref[:n_valid, sig.REF_P]).T)
+    eT = np.empty((3, n_valid))
+    np.subtract(x[:n_valid, sig.P].T, ref[:n_valid, sig.REF_P].T, out=eT)
     en2 = np.einsum("ij,ij->j", eT, eT)
     en = np.sqrt(en2)
     ey = result.yaw_error[:n_valid]

@@ -13,6 +13,7 @@ import json
 import math
 import numbers
 from dataclasses import dataclass, field
+from functools import cached_property
 from os import PathLike
 from pathlib import Path
 
@@ -199,11 +200,14 @@ class SimResult:
         """||P - P_d|| (N+1,), m."""
         return np.linalg.norm(self.position_error, axis=1)
 
-    @property
+    @cached_property
     def yaw_error(self) -> np.ndarray:
-        """psi - psi_d wrapped to [-pi, pi) (N+1,), rad (e_psi1 of Eq. 16)."""
+        """psi - psi_d wrapped to [-pi, pi) (N+1,), rad (e_psi1 of Eq. 16); computed once
+        (read-only: the metrics and the tuner's objective both read it)."""
         e = self.x[:, sig.PSI] - self.ref[:, sig.REF_PSI]
-        return (e + np.pi) % (2.0 * np.pi) - np.pi
+        out = (e + np.pi) % (2.0 * np.pi) - np.pi
+        out.setflags(write=False)
+        return out
 
     # ------------------------------------------------------------------ notebook
     def _divergence_words(self) -> str:
