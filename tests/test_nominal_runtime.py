@@ -30,6 +30,7 @@ import numpy as np
 import pytest
 import yaml
 
+from tests.studies import short_hover_study
 from tests.test_tunable_gains import _random_inputs
 from workbench.design import load_design
 from workbench.errors import DesignError
@@ -163,14 +164,7 @@ def test_nominal_candidates_compile_once(tmp_path):
     output ISM, admissible gains, a 4 s hover study) compile exactly one library
     (``build_cache.compile_count``, a fresh cache), run in one loop object, and give three
     different objectives."""
-    src = JIANG / "study_hover.yaml"
-    data = yaml.safe_load(src.read_text(encoding="utf-8"))
-    data["airframe"] = str((src.parent / data["airframe"]).resolve())
-    data["designs"] = [str((src.parent / x).resolve()) for x in data["designs"]]
-    data["scenario"]["duration"] = 4.0
-    data["metrics"]["window_start"] = 1.0
-    study = tmp_path / "hover_4s.yaml"
-    study.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    study = short_hover_study(tmp_path)
     spec = _spec("pp_output_ism")
     for ch in ("position", "yaw"):
         spec[ch]["ism"]["law"] = {"type": "second_order", "alpha": 5, "beta": 1}

@@ -24,6 +24,7 @@ import pytest
 import scipy.linalg
 import yaml
 
+from tests.studies import short_hover_study
 from workbench import cli
 from workbench.design import load_design
 from workbench.errors import ConfigError
@@ -57,14 +58,7 @@ def _admissible_pp(path: Path) -> Path:
 @pytest.fixture(scope="module")
 def work(tmp_path_factory):
     d = tmp_path_factory.mktemp("tune_nominal")
-    src = JIANG / "study_hover.yaml"
-    data = yaml.safe_load(src.read_text(encoding="utf-8"))
-    data["airframe"] = str((src.parent / data["airframe"]).resolve())
-    data["designs"] = [str((src.parent / x).resolve()) for x in data["designs"]]
-    data["scenario"]["duration"] = 4.0
-    data["metrics"]["window_start"] = 1.0
-    study = d / "hover_4s.yaml"
-    study.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    study = short_hover_study(d)
     return {"dir": d, "study": study, "cache": d / "cache", "pp": _admissible_pp(d / "pp_adm.yaml")}
 
 
