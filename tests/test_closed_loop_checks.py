@@ -17,7 +17,7 @@ import pytest
 
 import workbench as wb
 from tests.conftest import ROOT
-from workbench.errors import SimulationError
+from workbench.errors import ConfigError, SimulationError
 from workbench.simulation import ClosedLoop, Scenario
 from workbench.simulation.sensors import SensorChannel, SensorModel
 
@@ -77,10 +77,13 @@ def test_step_takes_wind_alone_or_exo(pp):
     excited = ClosedLoop(pp.controller, pp.airframe, SHORT.lumped(pp.airframe), excited=True)
     assert plain.step.name_in() == ["x", "ctrl_state", "ref", "wind"]
     assert plain.analysis_step.name_in() == ["x", "ctrl_state", "ref", "wind", "applied"]
+    assert plain.step.name_out() == ["x_next", "ctrl_state_next", "u_c", "aux", "status", "health"]
+    assert plain.analysis_step.name_out() == ["x_next", "ctrl_state_next", "command"]
     for loop in (sensed, excited):
         assert loop.n_exo > 2
         assert loop.step.name_in() == ["x", "ctrl_state", "ref", "exo"]
         assert loop.analysis_step.name_in() == ["x", "ctrl_state", "ref", "exo", "applied"]
+    assert sensed.step.name_out()[-1] == "meas" and sensed.analysis_step.name_out() == plain.analysis_step.name_out()
     assert sensed.rollout(2).name_in()[3] == "exos" and plain.rollout(2).name_in()[3] == "winds"
     x, c = sensed.initial_state()
     by_name = sensed.step(x=x, ctrl_state=c, ref=np.zeros(18), exo=np.zeros(sensed.n_exo))
@@ -206,7 +209,9 @@ def test_run_states_its_time_grid_settings_and_timing(pp):
     on the grid t_k = k Ts (N + 1 times), the controller's state kept and the design named by
     the controller by default, the settings of this run (backend, expand = True by default),
     and its timing in seconds: ``prepare``, ``build``, ``run``, ``assemble``, each
-    non-negative and within the wall time of the call."""
+    non-negative and within the wall time of the call; ``chunk`` is ignored by the python
+    backend, and for the others an integer >= 1 or None (the whole horizon in one call),
+    all giving the python backend's numbers."""
     import time
 
     sc = Scenario(duration=0.02)
@@ -223,3 +228,49 @@ def test_run_states_its_time_grid_settings_and_timing(pp):
     assert (r.settings["backend"], r.settings["expand"], r.settings["n_steps"]) == ("python", True, N)
     assert set(r.timing) == {"prepare", "build", "run", "assemble"}
     assert all(0.0 <= v <= wall for v in r.timing.values()), r.timing
+    # "chunk ... Ignored by "python"" (run's docstring): even a chunk no rollout takes
+    np.testing.assert_array_equal(loop.run(sc, backend="python", chunk=0).x, r.x)
+    with pytest.raises(ConfigError, match=r"^chunk: expected an integer >= 1, found 0$"):
+        loop.run(sc, backend="vm", chunk=0)
+    for chunk in (None, 1):  # the whole horizon in one mapaccum(N), or one sample per call
+        np.testing.assert_allclose(loop.run(sc, backend="vm", chunk=chunk).x, r.x, rtol=1e-12, atol=1e-12)
+
+
+def test_run_refuses_an_excitation_the_loop_was_not_built_for(pp):
+    """ClosedLoop.run: a scenario with an excitation on a loop built without one, and a
+    scenario without one on an excited loop, are each one SimulationError saying which
+    (docs/excitation.md: the excitation is baked into the loop's inputs; an excited loop is
+    another Function)."""
+    from workbench.identification.excitation import InputSequence
+
+    excited_sc = dataclasses.replace(SHORT, excitation=InputSequence([0.0, 1.0], np.zeros((2, 4))))
+    plain = ClosedLoop.for_scenario(pp, SHORT)
+    excited = ClosedLoop.for_scenario(pp, excited_sc)
+    assert excited.excited and not plain.excited
+    with pytest.raises(SimulationError, match=r"^the scenario has an excitation, this closed loop was built "
+                                              r"without one; build a new ClosedLoop$"):
+        plain.run(excited_sc, backend="python")
+    with pytest.raises(SimulationError, match=r"^the scenario has no excitation, this closed loop was built "
+                                              r"with one; build a new ClosedLoop$"):
+        excited.run(SHORT, backend="python")
+
+
+def test_run_starts_the_sensor_memory_with_the_first_noisy_reading(pp):
+    """The sensors module's sample definition: ``seen_k[i] = reading_{k - latency[i]}[i]`` with
+    ``reading_j = reading_0`` for j < 0, and ``reading_0 = x_0 + bias + noise_0`` (row 0 of
+    SensorModel.noise, drawn from the model's own seed). So with a position latency of 2
+    samples the controller sees reading_0 at samples 0, 1 and 2: x_0 plus bias plus the
+    first row of noise, computed here from SensorModel.noise (ClosedLoop.initial_state's
+    ``noise0``)."""
+    from workbench.simulation.disturbances import WindModel
+
+    sensors = SensorModel(position=SensorChannel(sigma=0.05, bias=(0.1, 0.0, -0.1), latency=2), seed=9)
+    sc = Scenario(duration=0.01, wind=WindModel(mean=(0.0, 0.0), sigma=0.0), sensors=sensors)
+    loop = ClosedLoop.for_scenario(pp, sc)
+    r = loop.run(sc, backend="python")
+    N = r.u.shape[0]
+    noise0 = sensors.noise(N)[0]
+    assert np.all(noise0[:3] != 0.0) and np.all(sensors.noise(N)[1, :3] != noise0[:3])
+    want = r.x[0, :3] + np.array([0.1, 0.0, -0.1]) + noise0[:3]
+    for k in range(3):
+        np.testing.assert_allclose(r.measurement[k, :3], want, rtol=0, atol=1e-15)
