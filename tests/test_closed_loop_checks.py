@@ -234,6 +234,28 @@ def test_run_states_its_time_grid_settings_and_timing(pp):
         loop.run(sc, backend="vm", chunk=0)
     for chunk in (None, 1):  # the whole horizon in one mapaccum(N), or one sample per call
         np.testing.assert_allclose(loop.run(sc, backend="vm", chunk=chunk).x, r.x, rtol=1e-12, atol=1e-12)
+    t0 = time.perf_counter()
+    v = loop.run(sc, backend="vm", chunk=5)
+    wall = time.perf_counter() - t0
+    assert (v.settings["backend"], v.settings["chunk"]) == ("vm", 5)
+    assert set(v.timing) == set(r.timing) and all(0.0 <= s <= wall for s in v.timing.values()), v.timing
+
+
+def test_compiled_run_states_the_library_it_flew(pp):
+    """ClosedLoop.run with the compiled backend states its build (``settings["build"]``: the
+    library's file name, its key, whether it was compiled by this run, the C size): that of
+    ClosedLoop.compiled for the run's chunk and ``expand`` (here the MX rollout, expand=False),
+    and its numbers are the python backend's (the same step Function)."""
+    sc = Scenario(duration=0.01)
+    loop = ClosedLoop.for_scenario(pp, sc)
+    r = loop.run(sc, chunk=5, expand=False)
+    comp = loop.compiled(5, expand=False)
+    b = r.settings["build"]
+    assert set(b) == {"library", "key", "compiled_now", "c_source_bytes"}
+    assert (b["library"], b["key"], b["c_source_bytes"]) == (comp.library.name, comp.key, comp.source_size)
+    assert isinstance(b["compiled_now"], bool) and "_mx" in b["library"]
+    assert (r.settings["expand"], r.settings["chunk"]) == (False, 5)
+    np.testing.assert_allclose(r.x, loop.run(sc, backend="python", expand=False).x, rtol=1e-12, atol=1e-12)
 
 
 def test_run_refuses_an_excitation_the_loop_was_not_built_for(pp):
