@@ -34,8 +34,8 @@ import casadi as ca
 import numpy as np
 
 from ..errors import SimulationError
-from .build_cache import CompiledFunction, compile_source
 from ..model.linearization import REF_SIZE
+from .build_cache import CompiledFunction, compile_source
 from .plant_vector import N_PLANT_PARAMETERS
 
 __all__ = [
