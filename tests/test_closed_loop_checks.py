@@ -71,7 +71,8 @@ def test_step_takes_wind_alone_or_exo(pp):
     """The step's per-sample input is ``wind`` for the paper's loop and ``exo`` once it carries
     more than the wind (the module docstring: "``wind`` becomes ``exo`` = [wind, noise, read
     flags]" with a sensor model; the excitation after the wind in an excited loop), in the
-    step, the linear analyses' step and the rollout, so callers can pass it by keyword."""
+    step, the linear analyses' step and the rollout, so callers can pass it by keyword; and
+    ``step_function`` is the SX-expanded step by default (its docstring)."""
     plain = ClosedLoop.for_scenario(pp, SHORT)
     sensed = ClosedLoop.for_scenario(pp, dataclasses.replace(SHORT, sensors=SensorModel(position=SensorChannel(latency=1))))
     excited = ClosedLoop(pp.controller, pp.airframe, SHORT.lumped(pp.airframe), excited=True)
@@ -85,6 +86,9 @@ def test_step_takes_wind_alone_or_exo(pp):
         assert loop.analysis_step.name_in() == ["x", "ctrl_state", "ref", "exo", "applied"]
     assert sensed.step.name_out()[-1] == "meas" and sensed.analysis_step.name_out() == plain.analysis_step.name_out()
     assert sensed.rollout(2).name_in()[3] == "exos" and plain.rollout(2).name_in()[3] == "winds"
+    # step_function(expand=True): the SX-expanded step by default, the MX step otherwise
+    assert plain.step_function() is plain.step_expanded and plain.step_function(True) is plain.step_expanded
+    assert plain.step_function(False) is plain.step
     x, c = sensed.initial_state()
     by_name = sensed.step(x=x, ctrl_state=c, ref=np.zeros(18), exo=np.zeros(sensed.n_exo))
     assert np.array_equal(np.asarray(by_name["x_next"]), np.asarray(sensed.step(x, c, np.zeros(18), np.zeros(sensed.n_exo))[0]))
