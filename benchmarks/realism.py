@@ -16,7 +16,11 @@ times, in wall time and in this process's CPU time; and the whole ``ClosedLoop.r
 their ratio against the ideal baseline, and the sizes that explain it (SX instructions per sample, loop state, exo input width, C source size). The runs
 of the two loops are interleaved, so that a change of the shared machine's load hits both.
 
-Run:  .venv/bin/python benchmarks/realism.py [--repeat 15] [--duration 30]
+``--rewrites`` also builds each loop without the rewrites of the generated C
+(:func:`workbench.simulation.rollout.without_branches`) and prints the CPU time of each
+rollout with and without them, and whether the two give the same bits.
+
+Run:  .venv/bin/python benchmarks/realism.py [--repeat 15] [--duration 30] [--rewrites]
 """
 
 from __future__ import annotations
@@ -59,6 +63,7 @@ def main(argv=None) -> int:
     ap.add_argument("--design", default="pp_output_ism")
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("--rewrites", action="store_true", help="A/B of the generated C's rewrites")
     args = ap.parse_args(argv)
 
     import casadi as ca
@@ -121,6 +126,8 @@ def main(argv=None) -> int:
         print(f"{name:10s} {ms(r['run'])} {r['run'] / base['run']:6.2f} {ms(r['cpu'])} {r['cpu'] / base['cpu']:6.2f} "
               f"{ms(r['total'])} {r['total'] / base['total']:6.2f} {r['sx']:9d} {r['n_state']:3d} {r['n_ctrl']:4d} "
               f"{r['n_exo']:3d} {r['c_bytes']:9d} {r['build']:8.1f}s")
+    if args.rewrites:
+        _rewrites_ab(inputs, loops, args.repeat)
     wall = rows["realistic"]["run"] / base["run"]
     cpu = rows["realistic"]["cpu"] / base["cpu"]
     # the verdict on the CPU time of this process: on a shared machine the wall time also
@@ -128,6 +135,39 @@ def main(argv=None) -> int:
     print(f"realistic / ideal rollout: {cpu:.2f}x CPU time, {wall:.2f}x wall time "
           f"(target <= 1.5x: {'met' if cpu <= 1.5 else 'NOT met'} on CPU time)")
     return 0
+
+
+def _rewrites_ab(inputs, loops, repeat) -> None:
+    """Each loop's rollout built with and without ``without_branches``, CPU time interleaved."""
+    import workbench.simulation.rollout as rollout
+    from workbench.simulation.build_cache import compile_source
+
+    with tempfile.TemporaryDirectory() as tmp:
+        built = {}
+        for name, (loop, _) in loops.items():
+            per = "winds" if loop.sensors.is_ideal else "exos"
+            keep = rollout.without_branches
+            try:
+                rollout.without_branches = lambda src: src
+                plain = rollout.rollout_source(loop.step_expanded, DEFAULT_CHUNK, f"plain_{name}", per, loop._held)
+            finally:
+                rollout.without_branches = keep
+            built[name] = (loop.compiled(DEFAULT_CHUNK, cache_dir=tmp).function,  # with the rewrites
+                           compile_source(f"plain_{name}", plain, cache_dir=tmp).function)
+        times = {(n, k): [] for n in built for k in (0, 1)}
+        for _ in range(repeat):
+            for name, fns in built.items():
+                _, x0, c0, refs, exo = inputs[name]
+                for k, f in enumerate(fns):
+                    t0 = time.process_time()
+                    _chunked(f, DEFAULT_CHUNK, x0, c0, refs, exo)
+                    times[(name, k)].append(time.process_time() - t0)
+        for name, fns in built.items():
+            _, x0, c0, refs, exo = inputs[name]
+            same = all(np.array_equal(a, b, equal_nan=True) for a, b in
+                       zip(_chunked(fns[0], DEFAULT_CHUNK, x0, c0, refs, exo), _chunked(fns[1], DEFAULT_CHUNK, x0, c0, refs, exo)))
+            w, o = statistics.median(times[(name, 0)]), statistics.median(times[(name, 1)])
+            print(f"rewrites, {name:10s}: with {ms(w)}, without {ms(o)} CPU ({o / w:.2f}x), same bits: {same}")
 
 
 if __name__ == "__main__":
