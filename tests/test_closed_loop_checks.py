@@ -86,6 +86,10 @@ def test_step_takes_wind_alone_or_exo(pp):
         assert loop.analysis_step.name_in() == ["x", "ctrl_state", "ref", "exo", "applied"]
     assert sensed.step.name_out()[-1] == "meas" and sensed.analysis_step.name_out() == plain.analysis_step.name_out()
     assert sensed.rollout(2).name_in()[3] == "exos" and plain.rollout(2).name_in()[3] == "winds"
+    assert plain.rollout(2).name_in() == ["x0", "ctrl_state0", "refs", "winds"]
+    assert sensed.rollout(2, expand=False).name_in() == ["x0", "ctrl_state0", "refs", "exos"]
+    name = pp.controller.name
+    assert (plain.rollout(2).name(), plain.rollout(2, expand=False).name()) == (f"{name}_rollout2", f"{name}_rollout2_mx")
     # step_function(expand=True): the SX-expanded step by default, the MX step otherwise
     assert plain.step_function() is plain.step_expanded and plain.step_function(True) is plain.step_expanded
     assert plain.step_function(False) is plain.step
@@ -243,6 +247,14 @@ def test_run_states_its_time_grid_settings_and_timing(pp):
     wall = time.perf_counter() - t0
     assert (v.settings["backend"], v.settings["chunk"]) == ("vm", 5)
     assert set(v.timing) == set(r.timing) and all(0.0 <= s <= wall for s in v.timing.values()), v.timing
+
+
+def test_compiled_checks_its_horizon_before_building(pp):
+    """ClosedLoop.compiled, like rollout, takes n_steps >= 1: 0 is one ConfigError naming it
+    (the argument-checking rule of docs/architecture.md), raised before any C is built."""
+    loop = ClosedLoop.for_scenario(pp, SHORT)
+    with pytest.raises(ConfigError, match=r"^n_steps: expected an integer >= 1, found 0$"):
+        loop.compiled(0)
 
 
 def test_compiled_run_states_the_library_it_flew(pp):
