@@ -272,6 +272,13 @@ def test_compiled_run_states_the_library_it_flew(pp):
     assert isinstance(b["compiled_now"], bool) and "_mx" in b["library"]
     assert (r.settings["expand"], r.settings["chunk"]) == (False, 5)
     np.testing.assert_allclose(r.x, loop.run(sc, backend="python", expand=False).x, rtol=1e-12, atol=1e-12)
+    # the library is rollout's signature as C (ClosedLoop.compiled's docstring): its name and inputs
+    for expand in (False, True):
+        fn, vm = loop.compiled(5, expand=expand).function, loop.rollout(5, expand=expand)
+        assert (fn.name(), fn.name_in()) == (vm.name(), vm.name_in())
+    assert loop.compiled(5).function.name() == f"{pp.controller.name}_rollout5"
+    sensed = ClosedLoop.for_scenario(pp, dataclasses.replace(sc, sensors=SensorModel(position=SensorChannel(latency=1))))
+    assert sensed.compiled(1).function.name_in() == sensed.rollout(1).name_in() == ["x0", "ctrl_state0", "refs", "exos"]
 
 
 def test_run_refuses_an_excitation_the_loop_was_not_built_for(pp):
