@@ -37,6 +37,8 @@ quantise and integrate the plant with its servos over the sample.
 
 from __future__ import annotations
 
+import threading
+
 from dataclasses import dataclass
 
 import casadi as ca
@@ -191,12 +193,18 @@ def inject(command, excitation, lower=None, upper=None):
     return total if lower is None else ca.fmin(ca.fmax(total, ca.DM(lower)), ca.DM(upper))
 
 
+#: The last 16 wind sample arrays of this process (read-only), by (wind model, N, Ts, seed):
+#: a campaign's sample flies its one wind with every design's loop, a tuner repeats its scenarios.
+_WIND_SAMPLES: dict = {}
+_WIND_LOCK = threading.Lock()
+
+
 def run_inputs(scenario, t: np.ndarray, Ts: float, sensors: SensorModel, layout: LoopLayout, excited: bool,
                memo: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(refs, winds, exo)`` of a run at the sample times ``t`` (N + 1 of them): the reference
-    at every ``t`` (sampled once per reference and horizon), the scenario's wind samples and,
-    with sensors, the loop's ``exo`` input (the last 16 of each kept: a tuner repeats its
-    scenarios), N rows each.
+    at every ``t`` (sampled once per reference and horizon), the scenario's wind samples (the
+    last 16 kept for the whole process: :data:`_WIND_SAMPLES`) and, with sensors, the loop's
+    ``exo`` input (the last 16 kept per loop), N rows each.
     ``memo`` is the loop's dict of built things (read-only arrays are kept in it)."""
     N = len(t) - 1
     rkey = ("reference_samples", id(scenario.reference), N, Ts)
@@ -205,13 +213,16 @@ def run_inputs(scenario, t: np.ndarray, Ts: float, sensors: SensorModel, layout:
         refs = reference_samples(scenario.reference, t, memo=memo)
         refs.setflags(write=False)
         memo[rkey] = hit = (scenario.reference, refs)  # keeps the reference alive: id is stable
-    winds_memo, wkey = memo.setdefault("wind_samples", {}), (scenario.wind, N, Ts, scenario.seed)
-    if (winds := winds_memo.pop(wkey, None)) is None:
+    wkey = (scenario.wind, N, Ts, scenario.seed)  # shared by every loop of the process
+    with _WIND_LOCK:
+        winds = _WIND_SAMPLES.pop(wkey, None)
+    if winds is None:
         winds = np.ascontiguousarray(scenario.wind.samples(N, Ts, scenario.seed), dtype=float)
         winds.setflags(write=False)
-    winds_memo[wkey] = winds
-    if len(winds_memo) > 16:
-        winds_memo.pop(next(iter(winds_memo)))
+    with _WIND_LOCK:
+        _WIND_SAMPLES[wkey] = winds
+        while len(_WIND_SAMPLES) > 16:
+            _WIND_SAMPLES.pop(next(iter(_WIND_SAMPLES)))
     if sensors.is_ideal and not excited:
         return hit[1], winds, winds
     if excited:
