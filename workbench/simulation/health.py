@@ -11,7 +11,7 @@ The run is *diverged* at the first sample ``t_k`` at which (checked in this orde
 3. the attitude leaves Assumption 6, ``max(|phi|, |theta|) >= pi/2`` [3];
 4. the controller's status is not 0 (its T_m <= 5 % m g, or |cos phi| or |cos theta| <
    1e-3; :mod:`workbench.design.controller`) [4];
-5. the plant's thrust ``T_m = m (g - Z_w w - Z_col delta_col)`` at the command is <= 0 [5].
+5. the plant's thrust ``T_m = m (g - Z_w w - Z_col delta_col)`` at the collective that reaches the rotor (the command, or the servo position with servos) is <= 0 [5].
 
 A compiled rollout cannot stop early, so the step Function *freezes* instead: when
 ``health != 0`` at sample k, ``x_next = x_k`` and ``ctrl_state_next = ctrl_state_k``
