@@ -332,3 +332,167 @@ def test_actuation_figure_shows_the_commands_and_spectra():
     flagged = SimpleNamespace(name="c", result=res, metrics=SimpleNamespace(window_start=1.0, actuation="chattering"))
     labels = [ln.get_label() for ln in fig_actuation([flagged]).axes[0].lines]
     assert "c (chattering)" in labels
+
+
+# ----------------------------------------------------------------------- mutation survivors
+# Written for the survivors of the mutation run of 2026-12-17, fourth session (2)
+# (docs/mutation.md); each was seen to fail with its mutant planted.
+
+def _limited_run(t0: float):
+    """40 commands of Ts = 1 ms from t0 on, clipped to +-1 (so at both limits) with jumps
+    beyond a 5 rad/s rate limit on three commands, as a SimResult stating its limits."""
+    t = t0 + np.arange(41) * TS
+    u = np.clip(np.random.default_rng(7).uniform(-1.3, 1.3, size=(40, 4)), -1.0, 1.0)
+    res = run(t, np.zeros((t.size, 3)), u, lower=np.full(4, -1.0), upper=np.full(4, 1.0))
+    return dataclasses.replace(res, actuator_rate_limit=np.array([5.0, np.inf, 5.0, 5.0]), settings={"sample_time": TS}), t, u
+
+
+def _plain_indices(u, ts, lo=-1.0, hi=1.0, rate=(5.0, math.inf, 5.0, 5.0)):
+    """rms_rate, at_amplitude_limit and at_rate_limit of commands u (K, 4) by plain loops
+    (the definitions of docs/actuation.md; the 1e-12 amplitude tolerance for limits of magnitude
+    1, the rate tolerance RATE_TOLERANCE = 1e-6)."""
+    rms_rate, at_amp, at_rate = [], [], []
+    for i in range(4):
+        col = [float(v) for v in u[:, i]]
+        d = [b - a for a, b in zip(col, col[1:])]
+        rms_rate.append(math.sqrt(sum(v * v for v in d) / len(d)) / ts)
+        at_amp.append(sum(1 for v in col if v <= lo + 1e-12 or v >= hi - 1e-12) / len(col))
+        at_rate.append(sum(1 for v in d if abs(v) / ts >= rate[i] * (1 - 1e-6)) / len(d) if math.isfinite(rate[i]) else 0.0)
+    return rms_rate, at_amp, at_rate
+
+
+def test_metrics_take_the_stated_sample_time_limits_and_rate_limits():
+    """Source: plain loops over the window's commands (`_plain_indices`) and the docstrings
+    of compute_metrics / SimResult: the actuation indices use the result's stated sample
+    time (``settings["sample_time"]``), else the first step of its clock, and the result's
+    amplitude and rate limits. A clock starting at 10 s has ``t[1] - t[0]`` =
+    0.000999999999999446, 5.5e-13 relative off Ts: the rates (rel 1e-14) tell the two apart."""
+    res, t, u = _limited_run(10.0)
+    assert t[1] - t[0] != TS
+    m = compute_metrics(res, window_start=t[10])
+    rms_rate, at_amp, at_rate = _plain_indices(u[10:], TS)
+    assert m.rms_rate == pytest.approx(tuple(rms_rate), rel=1e-14, abs=0)
+    assert m.at_amplitude_limit == pytest.approx(tuple(at_amp), rel=1e-15) and min(at_amp[:3]) > 0
+    assert m.at_rate_limit == pytest.approx(tuple(at_rate), rel=1e-15) and at_rate[1] == 0 and min(at_rate[2:]) > 0
+    # what actuation_indices says of the window, the detail too
+    want = actuation_indices(u[10:], TS, lower=res.actuator_lower, upper=res.actuator_upper,
+                             rate_limit=res.actuator_rate_limit)
+    assert (m.actuation, m.actuation_detail) == (want["actuation"], want["actuation_detail"])
+    assert not m.actuation_detail.startswith("not measured")
+    # without a stated sample time: the first step of the clock
+    bare = compute_metrics(dataclasses.replace(res, settings={}), window_start=t[10])
+    assert bare.rms_rate == pytest.approx(tuple(r * TS / (t[1] - t[0]) for r in rms_rate), rel=1e-14, abs=0)
+    # exactly two commands in the window are measured; one is not
+    two = compute_metrics(res, window_start=t[38])
+    assert not two.actuation_detail.startswith("not measured") and not math.isnan(two.rms_rate_col)
+    one = compute_metrics(res, window_start=t[39])
+    assert one.actuation_detail == f"not measured: fewer than two commands in the window t >= {t[39]:g} s"
+
+
+def test_high_frequency_power_is_the_share_of_scipys_periodogram():
+    """Source: scipy.signal.periodogram (boxcar, mean removed, density scaling), an
+    independent implementation: the share of its sum strictly above the cut-off, for an even
+    length (a bin exactly at the 10 Hz cut-off and a Nyquist bin) and an odd one, with a
+    different mean per command (each removed on its own); and `_periodogram` bin by bin."""
+    from scipy.signal import periodogram
+
+    from workbench.simulation.metrics import _periodogram
+
+    rng = np.random.default_rng(11)
+    for n in (100, 101):
+        u = rng.normal(size=(n, 4)) + np.array([0.0, 5.0, -3.0, 40.0])
+        u[:, 0] += 3.0 * np.cos(2 * np.pi * 10.0 * np.arange(n) * TS)  # power on the 10 Hz bin (n = 100)
+        u[:, 1] += 2.0 * (-1.0) ** np.arange(n)  # power at Nyquist
+        f, P = periodogram(u, fs=1 / TS, window="boxcar", detrend="constant", scaling="density", axis=0)
+        want = tuple(P[f > DEFAULT_CUTOFF_HZ, i].sum() / P[:, i].sum() for i in range(4))
+        assert actuation_indices(u, TS)["high_frequency_power"] == pytest.approx(want, rel=1e-12)
+        # _periodogram is scipy's without the density scale Ts / n (its docstring)
+        f_own, p_own = _periodogram(np.ascontiguousarray(u.T), TS)
+        np.testing.assert_array_equal(f_own, f)
+        np.testing.assert_allclose(p_own * TS / n, P.T, rtol=1e-10, atol=1e-12 * P.max())
+
+
+def test_fewer_than_two_commands_are_not_measured_and_two_are():
+    """Source: actuation_indices' docstring (NaN indices when fewer than two samples; the
+    cut-offs as given; verdict ok with the reason)."""
+    from workbench.simulation.metrics import ACTUATION_FIELDS
+
+    for u in (np.zeros((0, 4)), np.ones((1, 4))):
+        got = actuation_indices(u, TS, cutoff_hz=[1.0, 2.0, 3.0, 4.0])
+        assert sorted(got) == sorted(ACTUATION_FIELDS + ("actuation", "actuation_detail"))
+        for k in ACTUATION_FIELDS[:-1]:
+            assert len(got[k]) == 4 and all(math.isnan(v) for v in got[k]), k
+        assert got["high_frequency_cutoff"] == (1.0, 2.0, 3.0, 4.0)
+        assert (got["actuation"], got["actuation_detail"]) == ("ok", "not measured: fewer than two commands in the window")
+    two = actuation_indices([[0.0, 0.0, 0.0, 0.0], [1e-3, 0.0, 0.0, 0.0]], TS)
+    assert two["rms_rate"] == pytest.approx((1.0, 0.0, 0.0, 0.0), rel=1e-12)
+    assert two["actuation"] == "ok" and two["actuation_detail"].startswith("largest high-frequency power")
+
+
+def test_amplitude_limit_tolerance_of_actuation_indices():
+    """Source: the saturation_fraction rule (within 1e-12 relative to max(1, |limits|), the
+    band closed), on constant commands: limits +-1000 give a 1e-9 band, limits +-0.1 an
+    absolute 1e-12 one."""
+    lo, hi = np.full(4, -1000.0), np.full(4, 1000.0)
+    tol = 1e-12 * 1000.0
+    u = np.array([[1000.0 - 5e-10, -1000.0 + tol, 1000.0 - tol, 999.0]] * 3)
+    assert actuation_indices(u, TS, lower=lo, upper=hi)["at_amplitude_limit"] == (1.0, 1.0, 1.0, 0.0)
+    small = np.array([[0.1 - 5e-13, 0.1 - 1.5e-12, -0.1 + 5e-13, -0.1 + 1.5e-12]] * 3)
+    got = actuation_indices(small, TS, lower=np.full(4, -0.1), upper=np.full(4, 0.1))
+    assert got["at_amplitude_limit"] == (1.0, 0.0, 1.0, 0.0)
+
+
+@pytest.mark.parametrize(("lo", "hi", "span"), [(-1.0, 1.0, 2.0), (0.5, 0.5, DEFAULT_COMMAND_RANGE),
+                                                (-np.inf, 1.0, DEFAULT_COMMAND_RANGE),
+                                                (-1e308, 1e308, DEFAULT_COMMAND_RANGE)])
+@pytest.mark.filterwarnings("ignore:overflow encountered in subtract:RuntimeWarning")  # 1e308 - -1e308
+@pytest.mark.filterwarnings("ignore:invalid value encountered in add:RuntimeWarning")  # -inf + an inf tolerance
+def test_the_chattering_range_is_the_finite_positive_span_of_the_limits(lo, hi, span):
+    """Source: docs/actuation.md (the total variation counted in ranges of the command: its
+    amplitude span hi - lo where that is finite and positive, else DEFAULT_COMMAND_RANGE; the
+    last case's span overflows),
+    the detail's text computed here: +-80 rad alternating every 1 ms travels 160 rad per
+    sample, 1.6e5 rad/s, all of it above the cut-off."""
+    alt = np.zeros((2000, 4))
+    alt[:, 0] = 80.0 * np.where(np.arange(2000) % 2 == 0, 1.0, -1.0)
+    got = actuation_indices(alt, TS, lower=[lo, -1, -1, -1], upper=[hi, 1, 1, 1])
+    tv = 160.0 / TS
+    assert got["actuation"] == "chattering"
+    assert got["actuation_detail"] == (f"col: 100 % of the variance above 10 Hz, total variation {tv:.3g} rad/s = "
+                                       f"{tv / span:.3g} ranges of {span:.3g} rad per s")
+
+
+def test_a_command_exactly_at_the_rate_threshold_is_at_the_limit():
+    """Source: the definition of at_rate_limit, |du| / Ts >= R (1 - RATE_TOLERANCE), a closed
+    bound in double precision: with Ts = 0.5 s (a power of two, so the division is exact) a
+    step of exactly R (1 - RATE_TOLERANCE) Ts counts."""
+    from workbench.simulation.metrics import RATE_TOLERANCE
+
+    R, ts = 2.0, 0.5
+    step = R * (1.0 - RATE_TOLERANCE) * ts
+    u = np.zeros((3, 4))
+    u[1, 0] = step
+    assert step / ts == R * (1.0 - RATE_TOLERANCE)
+    assert actuation_indices(u, ts, rate_limit=[R] * 4)["at_rate_limit"] == (1.0, 0.0, 0.0, 0.0)
+    # a float32 rate limit is taken at its double value: 3 (1 - 1e-6) rounded to float32 is
+    # 3.1e-7 below the double threshold, and a step between the two does not count
+    R32 = np.float32(3.0)
+    below = 0.5 * (float(R32 * (1.0 - RATE_TOLERANCE)) + 3.0 * (1.0 - RATE_TOLERANCE))
+    assert float(R32 * (1.0 - RATE_TOLERANCE)) < below < 3.0 * (1.0 - RATE_TOLERANCE)
+    u[1, 0] = below * ts
+    assert actuation_indices(u, ts, rate_limit=np.full(4, R32))["at_rate_limit"] == (0.0,) * 4
+
+
+def test_indices_are_computed_in_double_precision_for_any_input_layout():
+    """Source: actuation_indices' parameters (commands (K, 4), cut-offs and rate limits of 4
+    values): float32 commands and rate limits give the indices of their exact float64 values,
+    and cut-offs or rate limits given as a column or a row those of the flat arrays."""
+    rng = np.random.default_rng(5)
+    u = rng.normal(scale=0.01, size=(500, 4)).astype(np.float32)
+    r = np.array([3.0, 7.0, np.inf, 11.0], dtype=np.float32)
+    want = actuation_indices(u.astype(float), TS, rate_limit=r.astype(float), cutoff_hz=[10.0, 20.0, 30.0, 40.0])
+    assert actuation_indices(u, TS, rate_limit=r, cutoff_hz=[10.0, 20.0, 30.0, 40.0]) == want
+    assert min(want["at_rate_limit"][:2]) > 0
+    shaped = actuation_indices(u.astype(float), TS, rate_limit=r.astype(float).reshape(1, 4),
+                               cutoff_hz=np.array([[10.0], [20.0], [30.0], [40.0]]))
+    assert shaped == want
