@@ -174,3 +174,66 @@ def test_the_rewritten_c_gives_the_bits_of_casadis_own_evaluation(tmp_path):
     want = np.asarray(f.map(a.size)(a[None, :], b[None, :]))
     got = np.asarray(built.map(a.size)(a[None, :], b[None, :]))
     assert want.tobytes() == got.tobytes()
+
+
+# ----------------------------------------------------------------------- mutation survivors
+# Written for the survivors of the mutation run of 2026-12-17, fourth session (2)
+# (docs/mutation.md); each was seen to fail with its mutant planted.
+
+def _seven_outputs(held: int) -> ca.Function:
+    """A toy step with every output a closed-loop step can have (X, CTRL, U, AUX, STATUS,
+    HEALTH, MEAS) and ``held`` held inputs p1, p2 of 2: ``x+ = x + ref[0] w[0] + p1 + 3 p2``."""
+    x, c = ca.SX.sym("x", 2), ca.SX.sym("c")
+    ref, w = ca.SX.sym("ref", N_REF), ca.SX.sym("wind", N_WIND)
+    ps = [ca.SX.sym(f"p{i + 1}", 2) for i in range(held)]
+    drive = ref[0] * w[0] + sum((k * p for k, p in zip((1, 3), ps)), ca.SX.zeros(2))
+    outs = [x + drive, c + 1, x[0] + c, 2 * x, c, -c, ca.vertcat(x, c)]
+    return ca.Function("toy7", [x, c, ref, w, *ps], outs)
+
+
+def test_the_c_loop_of_two_held_inputs_and_seven_outputs(tmp_path):
+    """Source: the closed form of the module docstring, here ``x_N = x_0 + sum_k ref_k[0] w_k[0]
+    + N (p1 + 3 p2)`` (two held inputs, as a tunable parametric loop's ``plant`` and ``gains``),
+    and rollout_source's docstring: the outputs named as rollout_function's, the per-sample
+    input ``winds`` by default, and the work it declares holds the step's work and two copies
+    of each accumulator (where the outputs not asked for go)."""
+    from workbench.simulation.rollout import compile_rollout, rollout_function
+
+    N = 6
+    rng = np.random.default_rng(2)
+    refs, winds = rng.normal(size=(N, N_REF)), rng.normal(size=(N, N_WIND))
+    x0, c0, p1, p2 = np.array([0.5, -1.0]), np.array([2.0]), np.array([0.25, -0.75]), np.array([1.5, 0.5])
+    step = _seven_outputs(2)
+    held = [("p1", 2), ("p2", 2)]
+    fn = compile_rollout(step, N, "toy7_c", held=held, cache_dir=tmp_path).function
+    assert fn.name_in() == ["x0", "ctrl_state0", "refs", "winds", "p1", "p2"]
+    assert fn.name_out() == rollout_function(step, N, "toy7_vm", held=held).name_out() \
+        == ["X", "CTRL", "U", "AUX", "STATUS", "HEALTH", "MEAS"]
+    assert fn.sz_w() >= step.sz_w() + 2 * (2 + 1)
+    X = _chunked(fn, N, x0, c0, refs, winds, [p1, p2])[0]
+    x_want, _ = _expected(x0, c0, refs, winds, p1 + 3 * p2)
+    np.testing.assert_allclose(X, x_want, rtol=1e-13, atol=1e-13)
+
+
+def test_the_c_loop_of_an_mx_step_and_its_messages(tmp_path):
+    """Source: CasADi's virtual machine (``mapaccum`` of the same MX step, an independent
+    evaluation: the same bits), and rollout_source's messages (the sizes it found, the
+    horizon it was given)."""
+    x, c = ca.MX.sym("x", 2), ca.MX.sym("c")
+    ref, w = ca.MX.sym("ref", N_REF), ca.MX.sym("wind", N_WIND)
+    mx = ca.Function("toy_mx", [x, c, ref, w], [ca.sin(x) + ref[0] * w[0], c + 1, x[0] * c])
+    N = 5
+    rng = np.random.default_rng(4)
+    refs, winds = rng.normal(size=(N, N_REF)), rng.normal(size=(N, N_WIND))
+    x0, c0 = np.array([0.5, -1.0]), np.array([2.0])
+    got = _chunked(_compiled(mx, N, tmp_path), N, x0, c0, refs, winds)
+    want = _chunked(_rollout(mx, N), N, x0, c0, refs, winds)
+    for g, v in zip(got, want):
+        assert g.tobytes() == v.tobytes()
+    assert '    case 3: return "winds";' in rollout_source(mx, 1, "dflt")  # the default per-sample input
+    with pytest.raises(SimulationError, match=r"^a rollout needs at least one sample, found 0$"):
+        rollout_source(mx, 0, "bad")
+    bad = ca.Function("bad", [x, c, ref, w], [x[0], c + 1, c])
+    with pytest.raises(SimulationError, match=r"^the step's first two outputs \(\[1, 1\]\) must be its first two "
+                       r"inputs' \(\[2, 1\]\) next values$"):
+        rollout_source(bad, 4, "bad")
