@@ -319,3 +319,12 @@ def test_run_starts_the_sensor_memory_with_the_first_noisy_reading(pp):
     want = r.x[0, :3] + np.array([0.1, 0.0, -0.1]) + noise0[:3]
     for k in range(3):
         np.testing.assert_allclose(r.measurement[k, :3], want, rtol=0, atol=1e-15)
+
+
+def test_compiled_library_of_a_parametric_loop_takes_the_plant(pp):
+    """ClosedLoop.compiled's docstring (rollout's signature as C): a parametric loop's library
+    takes the held ``plant`` input as its rollout does (mutation survivor of the fourth
+    session (2): the held inputs not passed to compile_rollout)."""
+    par = ClosedLoop.for_scenario(pp, SHORT, parametric=True)
+    fn = par.compiled(1).function
+    assert fn.name_in() == par.rollout(1).name_in() == ["x0", "ctrl_state0", "refs", "winds", "plant"]
