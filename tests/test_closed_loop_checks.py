@@ -328,3 +328,14 @@ def test_compiled_library_of_a_parametric_loop_takes_the_plant(pp):
     par = ClosedLoop.for_scenario(pp, SHORT, parametric=True)
     fn = par.compiled(1).function
     assert fn.name_in() == par.rollout(1).name_in() == ["x0", "ctrl_state0", "refs", "winds", "plant"]
+
+
+def test_compiled_run_flies_the_expanded_step_bit_for_bit(pp):
+    """Source: CasADi's virtual machine evaluating the same expanded step (``backend="vm"``),
+    and rollout_source's docstring (the C loop gives ``rollout_function``'s numbers bit for
+    bit): the default compiled run (``expand=True``) is the SX-expanded step's, not the MX
+    step's, which rounds differently (mutation survivor of the fourth session (2))."""
+    sc = Scenario(duration=0.1)
+    loop = ClosedLoop.for_scenario(pp, sc)
+    a, b = loop.run(sc), loop.run(sc, backend="vm")
+    assert a.x.tobytes() == b.x.tobytes() and a.u.tobytes() == b.u.tobytes()
