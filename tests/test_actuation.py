@@ -496,3 +496,16 @@ def test_indices_are_computed_in_double_precision_for_any_input_layout():
     shaped = actuation_indices(u.astype(float), TS, rate_limit=r.astype(float).reshape(1, 4),
                                cutoff_hz=np.array([[10.0], [20.0], [30.0], [40.0]]))
     assert shaped == want
+
+
+def test_an_infinite_amplitude_limit_is_never_reached():
+    """Source: the definition (a sample is at a limit within 1e-12 relative of it). A command
+    at 0 with limits [-inf, 1] is at neither; one at exactly 1 is at the upper one. Before the
+    tolerance was scaled by the finite limits only, the infinite one made it infinite and
+    every sample counted as at the limit (found by the mutation run of the fourth session)."""
+    from workbench.simulation.metrics import actuation_indices
+
+    u = np.zeros((10, 4))
+    u[5:, 1] = 1.0
+    got = actuation_indices(u, 0.01, lower=[-np.inf, -np.inf, -1.0, -1.0], upper=[1.0, 1.0, np.inf, 1.0])
+    assert got["at_amplitude_limit"] == (0.0, 0.5, 0.0, 0.0)

@@ -331,11 +331,8 @@ def actuation_indices(u, sample_time: float, *, lower=None, upper=None, rate_lim
     tv = adu.sum(axis=1) / (n_du * ts)
     span = np.full(4, DEFAULT_COMMAND_RANGE)
     if lower is not None and upper is not None:
-        lo = np.asarray(lower, float).reshape(4, 1)
-        hi = np.asarray(upper, float).reshape(4, 1)
-        tol = 1e-12 * np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi)))
-        at_amp = np.count_nonzero((uT <= lo + tol) | (uT >= hi - tol), axis=1) / uT.shape[1]
-        lo, hi = lo.ravel(), hi.ravel()
+        at_amp = np.count_nonzero(_at_amplitude_limit(uT, lower, upper), axis=1) / uT.shape[1]
+        lo, hi = np.asarray(lower, float).reshape(4), np.asarray(upper, float).reshape(4)
         finite = np.isfinite(hi - lo) & (hi > lo)
         span[finite] = (hi - lo)[finite]
     else:
@@ -354,6 +351,17 @@ def actuation_indices(u, sample_time: float, *, lower=None, upper=None, rate_lim
     return dict(rms_rate=tup(rms_rate), total_variation=tup(tv), at_amplitude_limit=tup(at_amp),
                 at_rate_limit=tup(at_rate), high_frequency_power=tup(hf), high_frequency_cutoff=tup(cut),
                 actuation=verdict, actuation_detail=detail)
+
+
+def _at_amplitude_limit(uT: np.ndarray, lower, upper) -> np.ndarray:
+    """Where the commands ``uT`` (4, K) are at an amplitude limit: within 1e-12 relative of
+    ``lower`` or ``upper`` (4 each), the tolerance scaled by the larger finite limit of the
+    command (an infinite limit is never reached and does not widen the other's tolerance)."""
+    lo = np.asarray(lower, float).reshape(4, 1)
+    hi = np.asarray(upper, float).reshape(4, 1)
+    finite_abs = lambda a: np.where(np.isfinite(a), np.abs(a), 0.0)
+    tol = 1e-12 * np.maximum(1.0, np.maximum(finite_abs(lo), finite_abs(hi)))
+    return (uT <= lo + tol) | (uT >= hi - tol)
 
 
 def _periodogram(uT: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
@@ -437,11 +445,7 @@ def compute_metrics(result, *, window_start: float | None = None) -> Metrics:
     chat = tuple(float(v) for v in (du.mean(axis=1) if du.shape[1] else np.full(4, math.nan)))
     lo, hi = result.actuator_lower, result.actuator_upper
     if lo is not None and hi is not None and u.shape[0]:
-        lo = np.asarray(lo, float).reshape(4, 1)
-        hi = np.asarray(hi, float).reshape(4, 1)
-        tol = 1e-12 * np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi)))
-        at = (uT <= lo + tol) | (uT >= hi - tol)
-        sat = tuple(float(v) for v in np.count_nonzero(at, axis=1) / uT.shape[1])
+        sat = tuple(float(v) for v in np.count_nonzero(_at_amplitude_limit(uT, lo, hi), axis=1) / uT.shape[1])
     else:
         sat = (0.0, 0.0, 0.0, 0.0)
     settings = getattr(result, "settings", None) or {}
