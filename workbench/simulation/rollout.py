@@ -50,6 +50,9 @@ __all__ = [
 
 BACKENDS = ("compiled", "vm", "python")
 
+#: The outputs of a rollout Function, both backends' (the closed-loop step's, one column per sample).
+OUTPUT_NAMES = ("X", "CTRL", "U", "AUX", "STATUS", "HEALTH", "MEAS")
+
 #: Samples per call of the rolled-out Function (1 s at Ts = 1 ms).
 DEFAULT_CHUNK = 1000
 
@@ -94,7 +97,7 @@ def rollout_function(step: ca.Function, n: int, name: str, per_sample: str = "wi
         ins.append(ca.MX.sym(h, size))
         names.append(h)
         args.append(ca.repmat(ins[-1], 1, n))
-    return ca.Function(name, ins, acc(*args), names, ["X", "CTRL", "U", "AUX", "STATUS", "HEALTH", "MEAS"][: step.n_out()])
+    return ca.Function(name, ins, acc(*args), names, list(OUTPUT_NAMES[: step.n_out()]))
 
 
 #: What :func:`without_branches` puts before CasADi's helpers: a select by bit mask.
@@ -159,7 +162,7 @@ def rollout_source(step: ca.Function, n: int, name: str, per_sample: str = "wind
     the work vector (the two accumulators, alternating) or not at all. Every input and
     output is dense (the step's outputs are densified). Same numbers as
     ``rollout_function(step, n, ...)`` bit for bit: the same generated step, in the same
-    order (tests/test_rollout.py).
+    order (tests/test_rollout.py on toy steps; tests/test_closed_loop_checks.py on a 0.1 s PP run).
     """
     n = int(n)
     if n < 1:
@@ -178,7 +181,7 @@ def rollout_source(step: ca.Function, n: int, name: str, per_sample: str = "wind
     body = without_branches(cg.dump())
     nx, nc = outs[0], outs[1]
     in_names = ["x0", "ctrl_state0", "refs", per_sample] + [h for h, _ in held]
-    out_names = ["X", "CTRL", "U", "AUX", "STATUS", "HEALTH", "MEAS"][: step.n_out()]
+    out_names = OUTPUT_NAMES[: step.n_out()]
     # dense sparsity patterns in CasADi's compact form {rows, columns, 1}
     sp_in = [(ins[0], 1), (ins[1], 1), (ins[2], n), (ins[3], n)] + [(s, 1) for s in ins[4:]]
     sp_out = [(s, n) for s in outs]
