@@ -157,16 +157,21 @@ def test_the_rewritten_c_gives_the_bits_of_casadis_own_evaluation(tmp_path):
     """Source: CasADi's virtual machine (C++ ``std::fmax``, ``std::fmin`` and its own
     ``if_else``), an independent evaluation of the same Function. The C that
     `without_branches` rewrites (a bit-mask select for ``if_else(c, b, 0)``, ``fmax`` and
-    ``fmin`` inline) gives the same bits on every pair of special values: signed zeros
-    (glibc keeps the first of a tie), infinities, NaN, subnormals."""
+    ``fmin`` inline, CasADi's helpers ``static``) gives the same bits on every pair of
+    special values: signed zeros (glibc keeps the first of a tie), infinities, NaN,
+    subnormals."""
+    import re
+
     from workbench.simulation.build_cache import generate_source
     from workbench.simulation.rollout import without_branches
 
     x, y = ca.SX.sym("x"), ca.SX.sym("y")
     f = ca.Function("sel", [x, y], [ca.vertcat(ca.if_else(x, y, 0), ca.fmax(x, y), ca.fmin(x, y),
-                                                ca.if_else(x < y, x * y, 0))])
+                                                ca.if_else(x < y, x * y, 0), ca.sign(x), ca.fabs(y), x**2)])
     src = without_branches(generate_source(f))
     assert "wb_if_else_zero(" in src and "return fmax(x, y);" not in src and "return fmin(x, y);" not in src
+    helpers = re.findall(r"^(.*)casadi_(?:sign|fabs|sq|fmax|fmin)\(casadi_real x", src, re.MULTILINE)
+    assert helpers and set(helpers) == {"static casadi_real "}, helpers  # inlined, not called through the PLT
     built = compile_source("sel", src, cache_dir=tmp_path).function
     special = [0.0, -0.0, 1.0, -1.0, 2.5, np.inf, -np.inf, np.nan, 1e-310, -1e-310]
     a = np.array([p for p in special for _ in special])

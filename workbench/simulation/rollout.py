@@ -118,12 +118,16 @@ static casadi_real wb_if_else_zero(casadi_real c, casadi_real b) {
 _MINMAX = (("  return fmax(x, y);", "  return x != x ? y : (y != y ? x : (x >= y ? x : y));"),
            ("  return fmin(x, y);", "  return x != x ? y : (y != y ? x : (x <= y ? x : y));"))
 _IF_ELSE_ZERO = re.compile(r"\((a\d+)\?(a\d+):0\)")
+#: CasADi's helper functions (``casadi_sq``, ``casadi_fabs``, ``casadi_sign``, ...) as it
+#: defines them: not ``static``, so that in a shared library (``-fPIC``) gcc may not inline
+#: them (another library could interpose them) and calls each one through the PLT.
+_HELPER = re.compile(r"^(casadi_real|casadi_int|void|int) (casadi_\w+\()", re.MULTILINE)
 
 
 def without_branches(src: str) -> str:
     """CasADi's C of an SX Function with the same numbers and fewer branches and calls.
 
-    Two rewrites of the generated text, each giving the same bits as what it replaces:
+    Three rewrites of the generated text, each giving the same bits as what it replaces:
 
     * ``(c?b:0)`` (CasADi's code of ``if_else(c, b, 0)``, ``OP_IF_ELSE_ZERO``) becomes a
       select by a bit mask. gcc compiles the ternary to a branch, and in a loop with
@@ -133,11 +137,16 @@ def without_branches(src: str) -> str:
     * the bodies of ``casadi_fmax`` / ``casadi_fmin``: a call of the C library's
       ``fmax`` / ``fmin`` becomes the same comparison inline (glibc's semantics: the other
       argument for a NaN, the first for a tie, so +0 and -0 come out as glibc's).
+    * CasADi's helpers (``casadi_sq``, ``casadi_fabs``, ``casadi_sign``, ...) become
+      ``static``: gcc then inlines them, where in a shared library it calls each through
+      the PLT (their names could be interposed). Measured on PP + output ISM's ideal
+      rollout (``-fno-semantic-interposition``, which has the same effect): 7 % of its time.
 
     A text without these patterns is returned unchanged.
     """
     for a, b in _MINMAX:
         src = src.replace(a, b)
+    src = _HELPER.sub(r"static \1 \2", src)
     if not _IF_ELSE_ZERO.search(src):
         return src
     head = "/* Symbol visibility in DLLs */"
