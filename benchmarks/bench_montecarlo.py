@@ -52,7 +52,7 @@ def main() -> None:
         def timed(label, **kw):
             out = tmp / label.replace(" ", "_")
             t0 = time.perf_counter()
-            run_campaign(study, args.samples, out, seed=1, cache_dir=cache, samples_per_task=2, **kw)
+            run_campaign(study, args.samples, out, seed=1, cache_dir=cache, samples_per_task=4, **kw)
             dt = time.perf_counter() - t0
             results[label] = dt
             tables = (out / "samples.csv").read_text()

@@ -261,8 +261,8 @@ def test_a_campaign_drawing_nothing_is_the_campaign_without_realism(cache, tmp_p
 
 
 def test_interrupted_campaign_resumes_to_the_same_table(realism_study, campaign, cache, tmp_path):
-    """Stopped (KeyboardInterrupt from the progress callback, as Ctrl-C) after 2 of 4 samples,
-    with a row cut in the middle of writing, then resumed: the uninterrupted samples.csv;
+    """Stopped (KeyboardInterrupt from the progress callback, as Ctrl-C) after 2 of 4 samples
+    (one sample per task; the campaign fixture flies its four in lanes), with a row cut in the middle of writing, then resumed: the uninterrupted samples.csv;
     a changed range then refuses to resume (ConfigError naming the directory)."""
     study = tmp_path / "s" / "study.yaml"  # a copy: its range is changed below
     _write(study, _spec(REALISM))
@@ -273,7 +273,7 @@ def test_interrupted_campaign_resumes_to_the_same_table(realism_study, campaign,
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_campaign(study, 4, out, seed=SEED, workers=1, cache_dir=cache, progress=stop)
+        run_campaign(study, 4, out, seed=SEED, workers=1, cache_dir=cache, progress=stop, samples_per_task=1)
     lines = (out / "samples.csv").read_text().splitlines()
     assert 1 + 2 <= len(lines) < 1 + 4
     with (out / "samples.csv").open("a") as fh:

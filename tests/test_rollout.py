@@ -242,3 +242,30 @@ def test_the_c_loop_of_an_mx_step_and_its_messages(tmp_path):
     with pytest.raises(SimulationError, match=r"^the step's first two outputs \(\[1, 1\]\) must be its first two "
                        r"inputs' \(\[2, 1\]\) next values$"):
         rollout_source(bad, 4, "bad")
+
+
+# ----------------------------------------------------------------------- stop at divergence
+def test_a_run_stops_after_the_chunk_of_its_first_nonzero_health(tmp_path):
+    """Source: an analytic case, and the rule of workbench.simulation.health: a rollout
+    stops after the chunk (the sample, for the python loop) where its health output is
+    first nonzero. The toy step ``x+ = x + 1`` from ``x0 = 0`` with the health ``x >= 3``
+    is unhealthy from sample 3 on (``x_3 = 3``): with chunks of 2 samples, chunks 0 and 1
+    (samples 0-3) are evaluated, as given by the closed form ``x_{k+1} = k + 1``, and the
+    rest of the horizon is not (left at 0); without ``stop_output`` all of it is."""
+    x, c = ca.SX.sym("x"), ca.SX.sym("c")
+    ref, w = ca.SX.sym("ref", N_REF), ca.SX.sym("wind", N_WIND)
+    step = ca.Function("toyh", [x, c, ref, w], [x + 1, c, x, ca.vertcat(x, x), c, x >= 3])
+    N, M = 10, 2
+    refs, winds = np.zeros((N, N_REF)), np.zeros((N, N_WIND))
+    x0, c0 = np.zeros(1), np.zeros(1)
+    closed = np.arange(1.0, N + 1)
+    for fn in (_rollout(step, M), _compiled(step, M, tmp_path)):
+        full = _chunked(fn, M, x0, c0, refs, winds)
+        np.testing.assert_array_equal(full[0][:, 0], closed)
+        stopped = _chunked(fn, M, x0, c0, refs, winds, stop_output=5)
+        np.testing.assert_array_equal(stopped[0][:4, 0], closed[:4])
+        np.testing.assert_array_equal(stopped[0][4:, 0], 0.0)
+        np.testing.assert_array_equal(stopped[5][:, 0], [0, 0, 0, 1] + [0] * 6)
+    loop = _python_loop(step, x0, c0, refs, winds, stop_output=5)
+    np.testing.assert_array_equal(loop[0][:, 0], np.r_[closed[:4], np.zeros(6)])
+    np.testing.assert_array_equal(_python_loop(step, x0, c0, refs, winds)[0][:, 0], closed)

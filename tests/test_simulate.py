@@ -287,6 +287,7 @@ def test_unstable_design_is_reported_diverged(tmp_path, jiang_airframe):
     assert 0.1 < r.divergence_time < 6.0
     assert r.divergence_reason and f"t = {r.divergence_time:.6g} s" in r.divergence_reason
     assert r.health[k] != HEALTH_OK and np.all(r.health[:k] == HEALTH_OK)
+    assert np.all(r.health[k:] == r.health[k])  # the run ended there (health module)
     assert np.all(np.isfinite(r.x[:k])) and np.all(np.isnan(r.x[k + 1:]))
     assert np.all(np.isnan(r.u[k:])) and np.all(np.isfinite(r.u[:k]))
     assert np.all(r.status[k + 1:] == -1)

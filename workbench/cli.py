@@ -444,7 +444,8 @@ def _parser() -> argparse.ArgumentParser:
                    "are built here and shipped: workers need the workbench package, no study files and no compiler")
     p.add_argument("--no-ship", action="store_true", help="every worker loads the study files (same path) and compiles "
                    "its closed loops itself (a C compiler, $CC or gcc, on every worker)")
-    p.add_argument("--samples-per-task", type=int, default=1, metavar="K", help="samples per task sent to a worker (default 1)")
+    p.add_argument("--samples-per-task", type=int, default=4, metavar="K",
+                   help="samples per task sent to a worker (default 4: a worker flies them together, one per SIMD lane)")
     p.add_argument("--max-rows", type=int, default=10_000_000, metavar="R",
                    help="refuse a campaign of more rows (samples x designs) than this (default 1e7; 0: no limit)")
     p.add_argument("--rerun", type=int, metavar="ID", help="re-run sample ID alone: full time series and report in DIR/rerun_ID")

@@ -28,6 +28,7 @@ from pathlib import Path
 
 from ..config import check_int, check_seed
 from ..errors import ConfigError, SimulationError
+from ..simulation.lanes import LANES
 from ..simulation.rollout import DEFAULT_CHUNK
 from ..study.loading import Study, load_study
 from ..study.run import StudyResult, run_design
@@ -157,7 +158,7 @@ def run_campaign(
     seed: int = 0,
     workers: int | None = None,
     scheduler: str | None = None,
-    samples_per_task: int = 1,
+    samples_per_task: int = LANES,
     cache_dir: str | PathLike[str] | None = None,
     progress: Callable[[int, int], None] | bool = False,
     ship: bool = True,
@@ -183,7 +184,9 @@ def run_campaign(
     scheduler : str, optional
         Address of a Dask distributed scheduler (``tcp://HOST:PORT``).
     samples_per_task : int
-        Samples per task sent to a worker (default 1: a tick of the progress per sample).
+        Samples per task sent to a worker (default :data:`~workbench.simulation.lanes.LANES`,
+        4: a worker flies a task's samples of one design together, one per SIMD lane, and a
+        crash loses at most the running tasks).
     cache_dir : path, optional
         Build cache of this process and of the workers (default ``$WORKBENCH_CACHE`` or
         ``./.workbench_cache`` of each process).

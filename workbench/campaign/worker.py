@@ -32,6 +32,7 @@ import numpy as np
 from ..design.build import load_design
 from ..errors import CodegenError, ConfigError, WorkbenchError
 from ..simulation.closed_loop import ClosedLoop
+from ..simulation.lanes import loop_lanes, run_lanes
 from ..simulation.metrics import compute_metrics
 from ..simulation.sensors import SensorModel
 from ..study.loading import Study, load_study
@@ -155,39 +156,78 @@ def _context(study_path: str, study_hash: str, cache_dir: str | None):
 
 def run_rows(study: Study, loops: dict, seed: int, sample_ids: Sequence[int], names: Sequence[str],
              cache_dir: str | None = None) -> list[dict]:
-    """Run ``names`` on ``sample_ids`` with built ``loops``: one row per (sample, design).
+    """Run ``names`` on ``sample_ids`` with built ``loops``: one row per (sample, design),
+    sample by sample and in the order of ``names``.
 
+    The samples a design flies in one loop structure are run together, one per SIMD lane
+    (:func:`workbench.simulation.lanes.run_lanes`: the bits of one run at a time). Where
+    that cannot be (no lane build, a step it does not write), each sample is run alone.
     A sample whose perturbed airframe is invalid is a diverged row for every design; a
     run that raises :data:`INFRASTRUCTURE_ERRORS` (or any error that is not the
     workbench's) is a failed row naming this worker and the cause; never an exception.
     """
     _keep_arrays_in_heap()
     window = study.window_start
-    rows = []
+    rows: dict[tuple[int, str], dict] = {}
+    drawn = []
     for sid in sample_ids:
         try:
             sample = draw_sample(study, seed, sid)
         except ConfigError as exc:
-            rows += [failed_row(sid, n, f"invalid perturbed airframe: {exc}") for n in names]
+            rows.update({(sid, n): failed_row(sid, n, f"invalid perturbed airframe: {exc}") for n in names})
             continue
-        plant = sample.plant()
         scenario = dataclasses.replace(study.scenario, seed=sample.wind_seed)
         if sample.sensors is not None:
             scenario = dataclasses.replace(scenario, sensors=sample.sensors)
-        for name in names:
-            try:
-                res = loop_for(loops, name, sample.sensors).run(
-                    scenario, backend="compiled", cache_dir=cache_dir, keep_controller_state=False,
-                    design_name=name, plant=plant,
-                )
-                rows.append(sample_row(sample, name, compute_metrics(res, window_start=window)))
-            except INFRASTRUCTURE_ERRORS as exc:
-                rows.append(infrastructure_row(sid, name, _cause(exc)))
-            except (WorkbenchError, np.linalg.LinAlgError, FloatingPointError) as exc:
-                rows.append(failed_row(sid, name, f"{type(exc).__name__}: {exc}"))
-            except Exception as exc:  # not a result whatever it is: the run could not be made
-                rows.append(infrastructure_row(sid, name, _cause(exc)))
-    return rows
+        drawn.append((sample, sample.plant(), scenario))
+    for name in names:
+        groups: dict[int, list] = {}  # per loop structure (its builds): the samples and their loops
+        for sample, plant, scenario in drawn:
+            loop = loop_for(loops, name, sample.sensors)
+            groups.setdefault(id(getattr(loop, "_built", loop)), []).append((sample, plant, scenario, loop))
+        for members in groups.values():
+            results = _lane_results(members, name, cache_dir)
+            for j, (sample, plant, scenario, loop) in enumerate(members):
+                sid = sample.id
+                try:
+                    res = results[j] if results is not None else loop.run(
+                        scenario, backend="compiled", cache_dir=cache_dir, keep_controller_state=False,
+                        design_name=name, plant=plant,
+                    )
+                    rows[sid, name] = sample_row(sample, name, compute_metrics(res, window_start=window))
+                except INFRASTRUCTURE_ERRORS as exc:
+                    rows[sid, name] = infrastructure_row(sid, name, _cause(exc))
+                except (WorkbenchError, np.linalg.LinAlgError, FloatingPointError) as exc:
+                    rows[sid, name] = failed_row(sid, name, f"{type(exc).__name__}: {exc}")
+                except Exception as exc:  # not a result whatever it is: the run could not be made
+                    rows[sid, name] = infrastructure_row(sid, name, _cause(exc))
+    return [rows[sid, n] for sid in sample_ids for n in names]
+
+
+#: Loop builds (``id`` of a loop's ``_built``) whose lane rollout could not be made here,
+#: and why: their samples are run one at a time, without trying again.
+_NO_LANES: dict[int, str] = {}
+
+
+def _lane_results(members: list, name: str, cache_dir: str | None) -> list | None:
+    """The results of ``members`` (``(sample, plant, scenario, loop)`` of one loop
+    structure) run in lanes, or None when they are not (one sample; a lane rollout that
+    cannot be built or run here: the caller then runs each sample alone, which reports
+    its own errors)."""
+    loop = members[0][3]
+    key = id(getattr(loop, "_built", loop))
+    if len(members) < 2 or key in _NO_LANES:
+        return None
+    try:
+        loop_lanes(loop, cache_dir=cache_dir)
+    except Exception as exc:  # noqa: BLE001 - no lanes for this loop here (no compiler, an operation not written)
+        _NO_LANES[key] = _cause(exc)
+        return None
+    try:
+        return run_lanes(loop, [m[2] for m in members], plants=[m[1] for m in members], loops=[m[3] for m in members],
+                         cache_dir=cache_dir, keep_controller_state=False, design_name=name)
+    except Exception:  # noqa: BLE001 - the runs one by one report their own errors
+        return None
 
 
 def run_samples(

@@ -63,6 +63,7 @@ def assemble_result(loop, name, t, x0, c0, refs, winds, raw, settings, timing, k
         if meas is not None:
             meas[k:] = np.nan
         status[k + 1:] = -1
+        health[k + 1:] = code  # the run ended there (the rollout stops evaluating, module health)
     af = loop.airframe
     act = loop.actuators
     return SimResult(

@@ -47,6 +47,7 @@ __all__ = [
     "COMPILER_ENV",
     "DEFAULT_FLAGS",
     "CompiledFunction",
+    "build_library",
     "cache_dir",
     "compile_count",
     "compile_function",
@@ -243,8 +244,34 @@ def compile_source(
     the return value and the errors are those of :func:`compile_function`; ``started`` is
     the :func:`time.perf_counter` reading that ``build_time`` counts from (default: now).
     """
-    global _compiles
     t0 = time.perf_counter() if started is None else started
+    key, lib, c_file, compiled = build_library(name, src, cache_dir=cache_dir, compiler=compiler, flags=flags)
+    try:
+        ext = ca.external(name, str(lib))
+    except RuntimeError as exc:
+        raise CodegenError(f"cannot load the compiled library {lib}: {exc}") from exc
+    return CompiledFunction(
+        function=ext, key=key, library=lib, source=c_file, source_size=len(src.encode()),
+        compiled=compiled, build_time=time.perf_counter() - t0,
+    )
+
+
+def build_library(
+    name: str,
+    src: str,
+    *,
+    cache_dir: str | PathLike[str] | None = None,
+    compiler: str | None = None,
+    flags: tuple[str, ...] = DEFAULT_FLAGS,
+) -> tuple[str, Path, Path, bool]:
+    """Compile the C source ``src`` to a shared library in the cache unless it is there.
+
+    What :func:`compile_source` does before loading the library with
+    :func:`casadi.external`, for a source that is loaded otherwise (by :mod:`ctypes`:
+    :mod:`workbench.simulation.lanes`). Returns ``(key, library, source, compiled)``;
+    raises :class:`~workbench.errors.CodegenError` as :func:`compile_function` does.
+    """
+    global _compiles
     words = default_compiler() if compiler is None else (compiler,)
     compiler = " ".join(words)
     exe = shutil.which(words[0])
@@ -287,14 +314,7 @@ def compile_source(
                 c_file.write_text(src)
     except OSError as exc:  # read-only or full cache, a compiler that cannot be started
         raise CodegenError(f"cannot build {name} in the build cache {root}: {exc.strerror or exc}") from exc
-    try:
-        ext = ca.external(name, str(lib))
-    except RuntimeError as exc:
-        raise CodegenError(f"cannot load the compiled library {lib}: {exc}") from exc
-    return CompiledFunction(
-        function=ext, key=key, library=lib, source=c_file, source_size=len(src.encode()),
-        compiled=compiled, build_time=time.perf_counter() - t0,
-    )
+    return key, lib, c_file, compiled
 
 
 def install_library(name: str, key: str, data: bytes, *, cache_dir: str | PathLike[str] | None = None,

@@ -47,7 +47,7 @@ from .health import HEALTH_CONTROLLER, HEALTH_OK, HEALTH_THRUST, state_check_fun
 from .plant_vector import N_PLANT_PARAMETERS, plant_parameters
 from .realism import N_EXCITATION, N_MEAS, LoopLayout, initial_memory, inject, run_inputs, sense
 from .result import SimResult
-from .rollout import BACKENDS, DEFAULT_CHUNK, _chunked, _python_loop, compile_rollout, held_inputs, rollout_function
+from .rollout import BACKENDS, DEFAULT_CHUNK, HEALTH_OUTPUT, _chunked, _python_loop, compile_rollout, held_inputs, rollout_function
 from .scenario import Scenario
 from .sensors import SensorModel
 
@@ -459,20 +459,8 @@ class ClosedLoop:
         """
         if backend not in BACKENDS:
             raise SimulationError(f"backend: expected one of {', '.join(BACKENDS)}, found {backend!r}")
-        if (scenario.excitation is not None) != self.excited:
-            raise SimulationError(f"the scenario has {'no' if self.excited else 'an'} excitation, this closed loop was "
-                                  f"built {'with' if self.excited else 'without'} one; build a new ClosedLoop")
-        if not self.matches(scenario):
-            raise SimulationError("the scenario's plant settings (flapping, substeps, divergence bound, "
-                                  "uncertainty, sensors) differ from this closed loop's; build a new ClosedLoop")
         t_prep = time.perf_counter()
-        Ts = scenario.resolve_sample_time(self.sample_time)
-        N = scenario.n_steps(Ts)
-        t = np.arange(N + 1) * Ts
-        refs, winds, exo = run_inputs(scenario, t, Ts, self.sensors, self.layout, self.excited, self._built)
-        a = len(sig.WIND) + N_EXCITATION * self.excited  # the first noise entry of exo
-        x0, c0 = self.initial_state(None if self.sensors.is_ideal else exo[0, a : a + N_MEAS])
-        extra = held_inputs(self, plant, gains)
+        Ts, N, t, refs, winds, exo, x0, c0, extra = self._inputs(scenario, plant, gains)
         prepare = time.perf_counter() - t_prep
         t_build = time.perf_counter()
         info: dict[str, Any] = {}
@@ -480,31 +468,45 @@ class ClosedLoop:
             fn = self.step_function(expand)
             build = time.perf_counter() - t_build
             t_run = time.perf_counter()
-            raw = _python_loop(fn, x0, c0, refs[:N], exo, extra)
+            raw = _python_loop(fn, x0, c0, refs[:N], exo, extra, stop_output=HEALTH_OUTPUT)
         else:
             M = N if chunk is None else check_int(chunk, "chunk", 1)
             if backend == "compiled":
                 comp = self.compiled(M, expand=expand, cache_dir=cache_dir)
                 fn = comp.function
-                info = {"library": comp.library.name, "key": comp.key, "compiled_now": comp.compiled,
-                        "c_source_bytes": comp.source_size}
+                info = {"library": comp.library.name, "key": comp.key, "compiled_now": comp.compiled, "c_source_bytes": comp.source_size}
             else:
                 fn = self.rollout(M, expand=expand)
             build = time.perf_counter() - t_build
             t_run = time.perf_counter()
-            raw = _chunked(fn, M, x0, c0, refs[:N], exo, extra)
+            raw = _chunked(fn, M, x0, c0, refs[:N], exo, extra, stop_output=HEALTH_OUTPUT)
         run_time = time.perf_counter() - t_run
-        settings = run_settings(self, scenario, Ts, N, backend, chunk, expand, info,
-                                None if plant is None else extra[0])
+        settings = run_settings(self, scenario, Ts, N, backend, chunk, expand, info, None if plant is None else extra[0])
         if self.tunable:  # the numbers this run's controller flew
             settings["gains"] = dict(zip(self.controller.tunable_names, map(float, extra[-1])))
         timing = {"prepare": prepare, "build": build, "run": run_time}
         t_post = time.perf_counter()
-        result = assemble_result(
-            self, design_name or self.name, t, x0, c0, refs, winds, raw, settings, timing, keep_controller_state,
-        )
+        result = assemble_result(self, design_name or self.name, t, x0, c0, refs, winds, raw, settings, timing,
+                                 keep_controller_state)
         timing["assemble"] = time.perf_counter() - t_post
         return result
+
+    def _inputs(self, scenario: Scenario, plant, gains) -> tuple:
+        """A run's checked inputs: ``Ts, N, t, refs, winds, exo, x0, c0, held``."""
+        if (scenario.excitation is not None) != self.excited:
+            raise SimulationError(f"the scenario has {'no' if self.excited else 'an'} excitation, this closed loop was "
+                                  f"built {'with' if self.excited else 'without'} one; build a new ClosedLoop")
+        if not self.matches(scenario):
+            raise SimulationError("the scenario's plant settings (flapping, substeps, divergence bound, "
+                                  "uncertainty, sensors) differ from this closed loop's; build a new ClosedLoop")
+        Ts = scenario.resolve_sample_time(self.sample_time)
+        N = scenario.n_steps(Ts)
+        t = np.arange(N + 1) * Ts
+        refs, winds, exo = run_inputs(scenario, t, Ts, self.sensors, self.layout, self.excited, self._built)
+        a = len(sig.WIND) + N_EXCITATION * self.excited  # the first noise entry of exo
+        x0, c0 = self.initial_state(None if self.sensors.is_ideal else exo[0, a : a + N_MEAS])
+        return Ts, N, t, refs, winds, exo, x0, c0, held_inputs(self, plant, gains)
+
 
 def _controller_and_airframe(design, airframe):
     if isinstance(design, Controller):

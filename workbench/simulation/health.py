@@ -13,13 +13,17 @@ The run is *diverged* at the first sample ``t_k`` at which (checked in this orde
    1e-3; :mod:`workbench.design.controller`) [4];
 5. the plant's thrust ``T_m = m (g - Z_w w - Z_col delta_col)`` at the collective that reaches the rotor (the command, or the servo position with servos) is <= 0 [5].
 
-A compiled rollout cannot stop early, so the step Function *freezes* instead: when
-``health != 0`` at sample k, ``x_next = x_k`` and ``ctrl_state_next = ctrl_state_k``
-(``casadi.if_else``, which selects without multiplying, so a NaN in the discarded branch
-does not leak). The frozen trajectory is harmless; :class:`SimResult` reports the first
-unhealthy sample (or the final state, checked after the rollout), and sets everything
-after it to NaN (``x[k+1:]``, ``controller_state[k+1:]``, ``u[k:]``, ``aux[k:]``;
-``status[k+1:] = -1``). Nothing is raised: a diverged run is a result.
+A compiled chunk of samples cannot stop in its middle, so the step Function *freezes*
+instead: when ``health != 0`` at sample k, ``x_next = x_k`` and ``ctrl_state_next =
+ctrl_state_k`` (``casadi.if_else``, which selects without multiplying, so a NaN in the
+discarded branch does not leak). The frozen trajectory is harmless, and not evaluated
+further than it must be: the rollout stops after the chunk (the sample, for the
+``python`` backend) where health first is nonzero, which saves a diverged run the rest of
+its horizon. :class:`SimResult` reports the first unhealthy sample (or the final state,
+checked after the rollout), and sets everything after it to NaN (``x[k+1:]``,
+``controller_state[k+1:]``, ``u[k:]``, ``aux[k:]``; ``status[k+1:] = -1``) and its health
+code after it to the code of sample k, whatever the backend evaluated there. Nothing is
+raised: a diverged run is a result.
 """
 
 import casadi as ca

@@ -53,6 +53,9 @@ BACKENDS = ("compiled", "vm", "python")
 #: The outputs of a rollout Function, both backends' (the closed-loop step's, one column per sample).
 OUTPUT_NAMES = ("X", "CTRL", "U", "AUX", "STATUS", "HEALTH", "MEAS")
 
+#: The index of the health code among them: a run stops where it is first nonzero.
+HEALTH_OUTPUT = OUTPUT_NAMES.index("HEALTH")
+
 #: Samples per call of the rolled-out Function (1 s at Ts = 1 ms).
 DEFAULT_CHUNK = 1000
 
@@ -292,24 +295,33 @@ def held_inputs(loop, plant=None, gains=None) -> list[np.ndarray]:
     return extra
 
 
-def _python_loop(fn: ca.Function, x0, c0, refs, winds, extra=()):
-    """The reference loop: one call of the step Function per sample."""
+def _python_loop(fn: ca.Function, x0, c0, refs, winds, extra=(), stop_output: int | None = None):
+    """The reference loop: one call of the step Function per sample.
+
+    ``stop_output``: the index of an output (the closed loop's ``health``) whose nonzero
+    value ends the run: the samples after the first such one are not evaluated and their
+    outputs are left at 0 (a closed-loop step freezes its state from there on,
+    :mod:`workbench.simulation.health`)."""
     N = refs.shape[0]
-    outs = [np.empty((N, fn.size1_out(i))) for i in range(fn.n_out())]
+    outs = [np.zeros((N, fn.size1_out(i))) for i in range(fn.n_out())]
     x, c = x0, c0
     for k in range(N):
         res = fn(x, c, refs[k], winds[k], *extra)
         for i, r in enumerate(res):
             outs[i][k] = np.asarray(r).ravel()
         x, c = outs[0][k], outs[1][k]
+        if stop_output is not None and outs[stop_output][k, 0] != 0:
+            break
     return outs
 
 
-def _chunked(fn: ca.Function, M: int, x0, c0, refs, winds, extra=()):
+def _chunked(fn: ca.Function, M: int, x0, c0, refs, winds, extra=(), stop_output: int | None = None):
     """Evaluate a rollout Function of ``M`` samples over the horizon, through its buffer.
 
     ``extra`` are inputs held over the horizon (:func:`held_inputs`: ``plant``, ``gains``);
     ``winds`` is the per-sample input (the wind, or the ``exo`` of a loop with sensors).
+    ``stop_output``: as :func:`_python_loop`'s, checked after each chunk: the chunks after
+    the one with the first nonzero value are not evaluated (their outputs stay 0).
 
     The inputs and outputs of ``fn`` are dense column-major (rows x M) matrices, i.e. the
     C-contiguous (M x rows) NumPy arrays used here: the results are written in place, the
@@ -344,6 +356,8 @@ def _chunked(fn: ca.Function, M: int, x0, c0, refs, winds, extra=()):
         f_eval()
         if buf.ret() != 0:
             raise SimulationError(f"the rollout Function returned error code {buf.ret()}")
+        if stop_output is not None and np.any(outs[stop_output][sl] != 0):
+            break
         xk = outs[0][(j + 1) * M - 1].copy()
         ck = outs[1][(j + 1) * M - 1].copy()
         del views
