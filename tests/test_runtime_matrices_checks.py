@@ -1,0 +1,136 @@
+"""The runtime law matrices (``workbench tune --nominal``): which numbers, where, and the refusals.
+
+Source: issue 13 ("workbench tune"), item 3, and the docstrings of ``IsmLaw.law_matrices``,
+``IsmLaw.values_for``, ``NominalLaw.values_for``, ``ErrorLaw.values_for``,
+``runtime_matrix`` and ``Controller.with_runtime_matrices`` / ``values_for``: one number per
+nonzero of the design's matrix (row-major), the candidate's matrices at those entries, and a
+DesignError naming the entry (or the structure) a candidate cannot be represented with.
+tests/test_nominal_runtime.py checks the loops bit for bit on the paper's designs; these
+tests check the pieces on small analytic cases and the messages in full.
+
+Written for the mutation measurement of 2026-12-18 (docs/mutation.md): each test kills
+mutants of those functions that survived the fast selection (named in the docstrings).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from tests.conftest import ROOT
+from workbench.design import load_design
+from workbench.design.laws import ErrorLaw, NominalLaw
+from workbench.errors import DesignError
+
+DESIGNS = ROOT / "designs" / "jiang2019"
+
+
+def _controller(name):
+    return load_design(DESIGNS / f"{name}.yaml").controller
+
+
+# ----------------------------------------------------------------------------- NominalLaw
+def test_nominal_law_values_are_the_candidates_k_at_this_ks_nonzeros():
+    """pp.yaml's position law u = K e (K 3x12, the nonzeros K[i, i + 3k] of Sec. 4.1.1's
+    chain): with runtime matrices the values for a candidate are the candidate's K at those
+    12 entries, row-major, as float64 even for an integer K (the gains of a compiled loop
+    are doubles); without them, nothing."""
+    law = _controller("pp").position_law
+    runtime = dataclasses.replace(law, runtime_matrices=True)
+    K = np.zeros((3, 12), dtype=int)
+    for i in range(3):
+        K[i, [i, i + 3, i + 6, i + 9]] = [-(10 * i + 1), -(10 * i + 2), -(10 * i + 3), -(10 * i + 4)]
+    cand = dataclasses.replace(law, K=K)
+    got = runtime.values_for(cand)
+    assert got.dtype == np.float64
+    np.testing.assert_array_equal(got, [-1, -2, -3, -4, -11, -12, -13, -14, -21, -22, -23, -24])
+    assert law.values_for(cand).shape == (0,)
+
+
+def test_nominal_law_refuses_a_nonzero_at_a_structural_zero_by_its_first_entry():
+    """A candidate K with nonzeros where this K is 0 (K[0,1] = 1e-3 and K[1,0] = 2e-3; K[0,0]
+    is a runtime number): the DesignError names the first such entry in row-major order,
+    K[0,1], with its value to 17 digits, and says why."""
+    law = dataclasses.replace(_controller("pp").position_law, runtime_matrices=True)
+    K = law.K.copy()
+    K[0, 1], K[1, 0] = 1e-3, 2e-3
+    msg = ("K[0,1] = 0.001 is nonzero where the compiled law has a structural zero (the design's K is 0 "
+           "there): this candidate needs a loop of its own")
+    with pytest.raises(DesignError, match=f"^{re.escape(msg)}$"):
+        law.values_for(dataclasses.replace(law, K=K))
+
+
+def test_nominal_law_refuses_another_kind_or_shape_of_law():
+    """Another kind of law (pp_output_ism's IsmLaw) or a NominalLaw of another shape (K 3x9)
+    is not of this structure, with or without runtime matrices; the message names the
+    candidate's class and this K's shape (3x12: rows x columns)."""
+    law = _controller("pp").position_law
+    ism = _controller("pp_output_ism").position_law
+    for this in (law, dataclasses.replace(law, runtime_matrices=True)):
+        for other, kind in ((ism, "IsmLaw"), (dataclasses.replace(law, K=np.ones((3, 9))), "NominalLaw")):
+            msg = f"the candidate's law ({kind}) is not of this structure (a nominal gain K 3x12)"
+            with pytest.raises(DesignError, match=f"^{re.escape(msg)}$"):
+                this.values_for(other)
+
+
+# ----------------------------------------------------------------------------- ErrorLaw (the default)
+@dataclasses.dataclass(frozen=True)
+class _Gained(ErrorLaw):
+    """A law with two runtime numbers that keeps ErrorLaw's ``values_for``; its own numbers
+    are integers (as a hand-written law may give them)."""
+
+    tunable_names: tuple[str, ...] = ("k1", "k2")
+    numbers: tuple[int, ...] = (1, 2)
+
+    def tunable_values(self):
+        return list(self.numbers)
+
+
+@dataclasses.dataclass(frozen=True)
+class _OtherGained(_Gained):
+    """Another class with the same names: not the same structure."""
+
+
+def test_error_law_values_are_the_candidates_own_numbers_as_doubles():
+    """ErrorLaw.values_for: a candidate of the same class and names gives its own
+    ``tunable_values`` (3, 4), as float64; the BSDO law (no runtime numbers) gives an empty
+    vector for another BSDO law."""
+    got = _Gained().values_for(_Gained(numbers=(3, 4)))
+    assert got.dtype == np.float64
+    np.testing.assert_array_equal(got, [3.0, 4.0])
+    bsdo = _controller("bsdo").position_law
+    assert bsdo.values_for(dataclasses.replace(bsdo, k_f=3.0)).shape == (0,)
+
+
+@pytest.mark.parametrize("this, other, msg", [
+    (_Gained(), _OtherGained(),
+     "the candidate's law (_OtherGained: k1, k2) is not of this structure (_Gained: k1, k2)"),
+    (_Gained(), _Gained(tunable_names=("k1",)),
+     "the candidate's law (_Gained: k1) is not of this structure (_Gained: k1, k2)"),
+    (None, _Gained(),
+     "the candidate's law (_Gained: k1, k2) is not of this structure (BacksteppingObserverLaw: no gains)"),
+    (_Gained(), None,
+     "the candidate's law (BacksteppingObserverLaw: no gains) is not of this structure (_Gained: k1, k2)"),
+])
+def test_error_law_refuses_another_class_or_other_names_naming_both(this, other, msg):
+    """ErrorLaw.values_for refuses a candidate of another class (even with the same names) or
+    with other names; the message names both classes and their numbers ("no gains" for the
+    BSDO law, None here)."""
+    bsdo = _controller("bsdo").position_law
+    this, other = (bsdo if this is None else this), (bsdo if other is None else other)
+    with pytest.raises(DesignError, match=f"^{re.escape(msg)}$"):
+        this.values_for(other)
+
+
+def test_runtime_matrices_leave_a_bsdo_controller_as_it_is():
+    """Controller.with_runtime_matrices: a law without matrices (BSDO, bsdo.yaml) stays the
+    very same object (no ``runtime_matrices`` field to set), and the controller's values for
+    itself are empty, as its ``tunable_names``."""
+    ctrl = _controller("bsdo")
+    runtime = ctrl.with_runtime_matrices()
+    assert runtime.position_law is ctrl.position_law and runtime.yaw_law is ctrl.yaw_law
+    assert runtime.tunable_names == () and runtime.values_for(ctrl).shape == (0,)
