@@ -4,7 +4,9 @@ The paper scenario (30 s at 1 ms, flapping, Eq. 37 with a random Delta per sampl
 Sec. 4 wind, 10 % airframe perturbations) for the six designs of Sec. 4.1. Prints samples
 per second (one sample = all six designs) and ratios against one worker, and extrapolates
 the time of 1000 samples (the tuning issue's target: at most 60 s on 2 cores; 2 workers at
-least 1.8x one). Builds are done once before timing (the compiled closed loops are cached on disk).
+least 1.8x one). Builds are done once before timing (the compiled closed loops and their lane
+rollouts, workbench.simulation.lanes, are cached on disk). Tasks of 4 samples: a worker flies
+a task's samples of one design together, one per SIMD lane.
 
     .venv/bin/python benchmarks/bench_montecarlo.py [--samples 24]
 """
@@ -45,8 +47,8 @@ def main() -> None:
     study = _study(tmp)
     try:
         t = time.perf_counter()
-        run_campaign(study, 1, tmp / "warm", seed=99, workers=1, cache_dir=cache)
-        print(f"build of the 6 compiled parametric closed loops (once): {time.perf_counter() - t:.1f} s")
+        run_campaign(study, 4, tmp / "warm", seed=99, workers=1, cache_dir=cache)  # one task: the lane builds too
+        print(f"build of the 6 compiled parametric closed loops and their lane rollouts (once): {time.perf_counter() - t:.1f} s")
         results = {}
 
         def timed(label, **kw):

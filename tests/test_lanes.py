@@ -170,3 +170,34 @@ def test_this_machine_gets_four_lanes_where_it_has_avx2():
         pytest.skip("no /proc/cpuinfo")
     lanes, extra, guard = supported_lanes()
     assert (lanes, guard) == ((4, "avx2") if "avx2" in flags else (2, None))
+
+
+def test_the_lane_source_of_a_loop_built_twice_is_the_same_text(jiang_airframe):
+    """Source: the build cache's contract (a library is found by the hash of its source):
+    the same design and plant, synthesised and built twice, write the same C, so that a
+    campaign's second run (or a second worker) does not compile again."""
+    path = ROOT / "designs" / "jiang2019" / "pp_output_ism.yaml"
+    sources = []
+    for _ in range(2):
+        loop = ClosedLoop.for_scenario(load_design(path, airframe=jiang_airframe), Scenario(duration=1.0), parametric=True)
+        sources.append(lanes_source(loop.step_expanded, "twice", 4, 1, "avx2"))
+    assert sources[0] == sources[1]
+
+
+def test_the_run_stops_when_every_lane_has_diverged_and_the_rest_is_zero(tmp_path):
+    """Source: an analytic case and the module docstring. ``x+ = x + w`` from ``x0 = 0``
+    with the health ``x >= 3``: lane ``l`` driven by ``w = l + 1`` is unhealthy from sample
+    ``ceil(3 / (l + 1))`` on; the call returns after the sample where the last lane (w = 1,
+    sample 3) is, having evaluated 4 samples, each by the closed form ``x_{k+1} = (k + 1) w``,
+    and the rows after them are 0."""
+    x, c = ca.SX.sym("x"), ca.SX.sym("c")
+    ref, w = ca.SX.sym("ref", len(REFERENCE)), ca.SX.sym("w", 1)
+    step = ca.Function("stop", [x, c, ref, w], [x + w, c, x, ca.vertcat(x, x), c, x >= 3])
+    lr = compile_lanes(step, "stop_l", cache_dir=tmp_path)
+    N = 10
+    runs = [(np.zeros(1), np.zeros(1), np.full((N, 1), lane + 1.0)) for lane in range(lr.lanes)]
+    outs, done = lr(np.zeros((N, len(REFERENCE))), runs)
+    assert done == 4
+    for lane, out in enumerate(outs):
+        np.testing.assert_array_equal(out[0][:4, 0], (lane + 1.0) * np.arange(1, 5))
+        assert not out[0][4:].any() and not out[5][4:].any()

@@ -168,7 +168,7 @@ def lanes_source(step: ca.Function, name: str, lanes: int = LANES, n_held: int =
     """
     f = step if step.is_a("SXFunction") else step.expand()
     sym = f.sx_in()
-    f = ca.Function(f"{name}_step", sym, [ca.densify(o) for o in f.call(sym)], {"cse": True})
+    f = ca.Function(f"{name}_step", sym, [ca.densify(o) for o in f.call(sym)])
     n_in, n_out = f.n_in(), f.n_out()
     if n_in != 4 + n_held or n_out < 6:
         raise SimulationError(f"a lane rollout needs a step of 4 + {n_held} inputs and at least 6 outputs, "
@@ -378,7 +378,9 @@ class LaneRollout:
                 if a.shape != want and not (j != 2 and a.size == size):
                     raise SimulationError(f"lane input {j}: expected shape {want}, found {a.shape}")
                 keep.append(a)
-        outs = [[np.zeros((N, s)) for s in self.sizes_out] for _ in range(self.lanes)]
+        # not zeroed here (a memset of every output, about a millisecond a run): the C writes
+        # every row it evaluates, and the rows after the last are zeroed below
+        outs = [[np.empty((N, s)) for s in self.sizes_out] for _ in range(self.lanes)]
         ptr_in = (ctypes.c_void_p * len(keep))(*[a.ctypes.data for a in keep])
         ptr_out = (ctypes.c_void_p * (self.lanes * len(self.sizes_out)))(
             *[outs[lane][o].ctypes.data for o in range(len(self.sizes_out)) for lane in range(self.lanes)])
@@ -387,6 +389,9 @@ class LaneRollout:
         del keep
         if done < 0:
             raise SimulationError("this processor lacks the vector instructions the lane rollout was built for")
+        for lane in outs[:n_runs]:
+            for o in lane:
+                o[done:] = 0.0
         return outs[:n_runs], done
 
 
