@@ -134,3 +134,96 @@ def test_runtime_matrices_leave_a_bsdo_controller_as_it_is():
     runtime = ctrl.with_runtime_matrices()
     assert runtime.position_law is ctrl.position_law and runtime.yaw_law is ctrl.yaw_law
     assert runtime.tunable_names == () and runtime.values_for(ctrl).shape == (0,)
+
+
+# ----------------------------------------------------------------------------- IsmLaw
+def _double_integrator_law(g1=2.0, g2=0.5, k1=-2.0, k2=-3.0, law=None, runtime=False, prefix=""):
+    """An analytic ISM law on e'' = nu (A = [[0, 1], [0, 0]], B = [0, 1]^T): K = [k1, k2],
+    G = [g1, g2], so A + B K = [[0, 1], [k1, k2]], G (A + B K) = [g2 k1, g1 + g2 k2],
+    G B = g2, (G B)^-1 = 1 / g2."""
+    from workbench.design.error_dynamics import ErrorSystem
+    from workbench.design.ism import IsmLaw, SecondOrderLaw
+
+    system = ErrorSystem("di", np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]),
+                         np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]]), ("e", "de"), ("d",))
+    return IsmLaw(system, np.array([[k1, k2]]), np.array([[g1, g2]]),
+                  SecondOrderLaw((1.5,), (0.25,)) if law is None else law, prefix=prefix, runtime_matrices=runtime)
+
+
+def test_ism_law_matrices_of_a_double_integrator_by_hand():
+    """IsmLaw.law_matrices on the analytic case: K, G, G (A + B K) = [g2 k1, g1 + g2 k2] and
+    (G B)^-1 = 1 / g2 for the second-order law, (G B)^T = g2 for the boundary layer; and the
+    runtime values for itself are alpha, beta, then those numbers at their nonzeros in the
+    order K, G, G_Acl, GB_inv."""
+    from workbench.design.ism import BoundaryLayerLaw
+
+    law = _double_integrator_law(g1=2.0, g2=0.5, k1=-2.0, k2=-3.0)
+    m = law.law_matrices()
+    assert list(m) == ["K", "G", "G_Acl", "GB_inv"]
+    np.testing.assert_array_equal(m["K"], [[-2.0, -3.0]])
+    np.testing.assert_array_equal(m["G"], [[2.0, 0.5]])
+    np.testing.assert_array_equal(m["G_Acl"], [[0.5 * -2.0, 2.0 + 0.5 * -3.0]])
+    np.testing.assert_array_equal(m["GB_inv"], [[2.0]])
+    bl = _double_integrator_law(g1=2.0, g2=0.5, law=BoundaryLayerLaw(3.0, 0.1)).law_matrices()
+    assert list(bl) == ["K", "G", "G_Acl", "GB_T"]
+    np.testing.assert_array_equal(bl["GB_T"], [[0.5]])
+    runtime = _double_integrator_law(g1=2.0, g2=0.5, k1=-2.0, k2=-3.0, runtime=True)
+    np.testing.assert_array_equal(runtime.tunable_values(), [1.5, 0.25, -2, -3, 2, 0.5, -1, 0.5, 2])
+
+
+def test_ism_law_refuses_another_structure_naming_its_own():
+    """IsmLaw.values_for: another sliding law (pp_output_ism's second-order law against
+    first_order_output_ism's boundary layer) or another K size with the same G is not of
+    this structure; the message names the law's prefix (or "ISM " without one), its sliding
+    law and G's rows x columns (3x12)."""
+    law = _controller("pp_output_ism").position_law
+    other = _controller("first_order_output_ism").position_law
+    tail = "law: the candidate's law is not of this structure (SecondOrderLaw, G 3x12)"
+    for this in (law, dataclasses.replace(law, runtime_matrices=True)):
+        with pytest.raises(DesignError, match=f"^{re.escape('P_' + tail)}$"):
+            this.values_for(other)
+        with pytest.raises(DesignError, match=f"^{re.escape('P_' + tail)}$"):
+            this.values_for(dataclasses.replace(law, K=law.K[:, :9]))
+        with pytest.raises(DesignError, match=f"^{re.escape('ISM ' + tail)}$"):
+            dataclasses.replace(this, prefix="").values_for(other)
+
+
+def test_ism_law_refuses_a_nonzero_at_a_structural_zero_by_its_first_entry():
+    """With runtime matrices, a candidate whose K has nonzeros at two of this K's zeros
+    (K[0,1] = 1e-3, K[1,0] = 2e-3) is refused by the first in row-major order, the whole
+    message stating the entry, its value to 17 digits and why."""
+    law = dataclasses.replace(_controller("pp_output_ism").position_law, runtime_matrices=True)
+    K = law.K.copy()
+    K[0, 1], K[1, 0] = 1e-3, 2e-3
+    msg = ("P_K[0,1] = 0.001 is nonzero where the compiled law has a structural zero (the design's K[0,1] is 0): "
+           "this candidate is not of the loop's structure and needs a loop of its own")
+    with pytest.raises(DesignError, match=f"^{re.escape(msg)}$"):
+        law.values_for(dataclasses.replace(law, K=K))
+
+
+def test_nominal_law_expressions_take_k_from_the_gains_at_its_nonzeros():
+    """NominalLaw.expressions (u = K e, Sec. 4.1.1) with runtime matrices: given ``gains`` the
+    law is K(gains) e, K(gains) holding gains[k] at the k-th nonzero of the design's K
+    (numpy's K e of a candidate K, given its ``values_for``); without gains it is the
+    design's K e, with or without runtime matrices; the state passes through and the
+    sliding vector is empty (0 x 1). A gains vector of the wrong length is refused by name."""
+    law = _controller("pp").position_law
+    runtime = dataclasses.replace(law, runtime_matrices=True)
+    e, g, x = ca.SX.sym("e", 12), ca.SX.sym("g", 12), ca.SX.sym("x", 2)
+    rng = np.random.default_rng(3)
+    cand_K = np.where(law.K != 0, rng.uniform(-5, 5, law.K.shape), 0.0)
+    e_num = rng.normal(size=12)
+    nu, x_next, s = runtime.expressions(x, e, 0, 0.001, g)
+    assert s.shape == (0, 1) and ca.is_equal(x_next, x)
+    f = ca.Function("f", [e, g], [nu])
+    got = np.asarray(f(e_num, runtime.values_for(dataclasses.replace(law, K=cand_K)))).ravel()
+    np.testing.assert_allclose(got, cand_K @ e_num, rtol=1e-14, atol=1e-14)
+    for this in (law, runtime):
+        nu0, x0, s0 = this.expressions(x, e, 0, 0.001)
+        assert s0.shape == (0, 1) and ca.is_equal(x0, x)
+        np.testing.assert_allclose(np.asarray(ca.Function("f0", [e], [nu0])(e_num)).ravel(), law.K @ e_num,
+                                   rtol=1e-14, atol=1e-14)
+    with pytest.raises(DesignError, match=r"^gains: expected 12 entries \(K\[0,0\], K\[0,3\], .*found 13$"):
+        runtime.expressions(x, e, 0, 0.001, ca.SX.sym("g13", 13))
+    with pytest.raises(DesignError, match=r"^gains: expected 0 entries \(none\), found 12$"):
+        law.expressions(x, e, 0, 0.001, g)
