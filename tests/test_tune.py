@@ -120,6 +120,17 @@ def test_theorem1_violation_rejected_without_simulation(work):
     assert before["terms"]["e_P"] > 0 and len(before["runs"]) == 1
 
 
+def test_a_measured_cd_per_channel_reaches_the_workers_problem(work):
+    """A bug found on the servo study: with ``--disturbance-rate-bound measured`` and
+    ``--workers 2`` every worker refused its settings ("expected a finite number >= 0"),
+    because tune_design hands them the measured C_d as sorted (channel, value) pairs (a
+    hashable TuningSettings). Source: the C_d stated is the C_d used: the worker's problem
+    built from those pairs checks Theorem 1 with them, per channel."""
+    pairs = (("position", 3.5), ("yaw", 0.25))
+    problem = build_problem(_settings(work, disturbance_rate_bound=pairs), cache_dir=work["cache"])
+    assert problem.admissibility(problem.initial).disturbance_rate_bound == dict(pairs)
+
+
 # ----------------------------------------------------------------------------- 2. the tuned file
 def test_tuned_file_reloads_and_verifies(work, reference, capsys):
     """Issue item: "the tuned file reloads and verifies" and its comment block states the

@@ -131,6 +131,8 @@ def build_problem(settings: TuningSettings, *, cache_dir=None) -> TuningProblem 
     cd = settings.disturbance_rate_bound
     if isinstance(cd, str) and cd == "design":
         cd = None
+    elif isinstance(cd, tuple):  # a measured C_d per channel, as tune_design hands it to the workers
+        cd = dict(cd)
     problem = TuningProblem(design=design, study=study, names=names, initial=initial, cases=tuple(cases),
                             loops={"base": base}, disturbance_rate_bound=cd, margin=float(settings.margin),
                             weights=settings.weights, rate_limits=rates,
