@@ -131,6 +131,33 @@ def test_a_measured_cd_per_channel_reaches_the_workers_problem(work):
     assert problem.admissibility(problem.initial).disturbance_rate_bound == dict(pairs)
 
 
+def test_an_infeasible_run_is_graded_so_the_search_can_leave_it():
+    """A plateau found on the servo study: every candidate there saturated, each with the
+    violation 1, so that CMA-ES ranked them all alike and found no feasible one in 240
+    evaluations, though one existed (position alpha 2, beta 0.5, yaw alpha 1, beta 0.3).
+    Source: run_violation's definition, worked by hand: a divergence at 7.5 s of 30 s is
+    1 + 0.75; a command 55 % of the window at its rate limit is 0.55 - 0.05; 30 % of a
+    command's variance above its cut-off is 0.3 - 0.1; an ``ok`` run is 0; and a run nearer
+    the constraint is ranked better."""
+    from types import SimpleNamespace
+
+    from workbench.tuning.problem import run_violation
+
+    def m(actuation="ok", diverged=False, t=None, amp=(0, 0, 0, 0), rate=(0, 0, 0, 0), hf=(0, 0, 0, 0)):
+        return SimpleNamespace(actuation=actuation, diverged=diverged, divergence_time=t, at_amplitude_limit=amp,
+                               at_rate_limit=rate, high_frequency_power=hf)
+
+    assert run_violation(m(diverged=True, t=7.5), 30.0) == pytest.approx(1.75)
+    assert run_violation(m(diverged=True, t=29.0), 30.0) == pytest.approx(1 + 1 / 30)
+    assert run_violation(m("saturated", amp=(0, 0.2, 0, 0.5), rate=(0.55, 0, 0, 0)), 30.0) == pytest.approx(0.5)
+    assert run_violation(m("chattering", hf=(0.3, 0.05, 0, 0)), 30.0) == pytest.approx(0.2)
+    assert run_violation(m(), 30.0) == 0.0
+    assert run_violation(m("saturated", amp=(0, 0, 0, 0.06)), 30.0) == pytest.approx(0.01)
+    assert run_violation(m("saturated", amp=(0, 0, 0, 0.051)), 30.0) == pytest.approx(1e-3)  # never free
+    assert run_violation(m("saturated", amp=(0, 0, 0, 0.3)), 30.0) < run_violation(m("saturated", rate=(0.9, 0, 0, 0)), 30.0) \
+        < run_violation(m(diverged=True, t=29.9), 30.0) < run_violation(m(diverged=True, t=3.0), 30.0)
+
+
 # ----------------------------------------------------------------------------- 2. the tuned file
 def test_tuned_file_reloads_and_verifies(work, reference, capsys):
     """Issue item: "the tuned file reloads and verifies" and its comment block states the

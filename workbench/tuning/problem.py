@@ -12,7 +12,10 @@ Sec. 4.1.5). It is judged in three steps, cheapest first, and stops at the first
    seed, airframe factors, sensor draws), each in the one compiled closed loop that takes the
    gains and the plant's numbers as runtime inputs (``ClosedLoop(parametric=True,
    tunable=True)``): no candidate triggers a compilation. Every run must not diverge and must
-   have ``actuation`` = ``ok`` (docs/actuation.md); otherwise the candidate is infeasible.
+   have ``actuation`` = ``ok`` (docs/actuation.md); otherwise the candidate is infeasible, with
+   a violation graded by how far the run is from that (:func:`run_violation`), and a
+   candidate stopped in step 1 ranks behind every simulated one (constraint ``stages not
+   reached``): the search mends the gains' admissibility first, then the runs.
 3. The **objective** (to minimise), the mean over the scenarios of
 
        J = e_P + w_psi e_psi + w_u sum_j rms_rate_j / R_j
@@ -48,6 +51,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..campaign.worker import loop_structure, with_sensors
 from ..simulation import compute_metrics
+from ..simulation.metrics import CHATTERING_HIGH_FREQUENCY, SATURATED_FRACTION
 from .admissible import admissibility
 
 __all__ = ["REFERENCE_RATE", "ScenarioCase", "TuningProblem", "Weights", "objective_terms"]
@@ -163,8 +167,11 @@ class TuningProblem:
         adm = self.admissibility(gains)
         constraints = {c.name: (0.0 if c.passed else float(_violation(c))) for c in adm.checks}
         if not adm.ok and not simulate_inadmissible:
-            return {"feasible": False, "objective": math.inf, "stage": "admissibility",
-                    "constraints": constraints, "violation": float(adm.worst_violation), "terms": {}, "runs": []}
+            # ranked behind every simulated candidate (their run violations add up to at most
+            # 2 per scenario, run_violation): the search first makes the gains admissible
+            constraints["stages not reached"] = 2.0 * len(self.cases) + 1.0
+            return {"feasible": False, "objective": math.inf, "stage": "admissibility", "constraints": constraints,
+                    "violation": float(adm.worst_violation) + constraints["stages not reached"], "terms": {}, "runs": []}
         gated = {} if self.gate is None else dict(self.gate(gains))
         constraints.update(gated)
         if gated and not simulate_inadmissible:
@@ -180,11 +187,13 @@ class TuningProblem:
                          "diverged": bool(m.diverged), "detail": m.actuation_detail if m.actuation != "ok" else ""})
             terms.append(t)
             if m.diverged:
-                constraints[f"{case.label}: diverged"] = 1.0
-                violation += 1.0
+                v = run_violation(m, case.scenario.duration)
+                constraints[f"{case.label}: diverged"] = v
+                violation += v
             elif m.actuation != "ok":
-                constraints[f"{case.label}: actuation {m.actuation}"] = 1.0
-                violation += 1.0
+                v = run_violation(m, case.scenario.duration)
+                constraints[f"{case.label}: actuation {m.actuation}"] = v
+                violation += v
             if not ok_run and not simulate_inadmissible:
                 return {"feasible": False, "objective": math.inf, "stage": "simulation", "constraints": constraints,
                         "violation": violation, "terms": _mean_terms(terms), "runs": runs}
@@ -196,6 +205,33 @@ class TuningProblem:
                     "runs": runs}
         return {"feasible": True, "objective": mean["J"], "stage": "done", "constraints": constraints,
                 "violation": 0.0, "terms": mean, "runs": runs}
+
+
+def run_violation(metrics, duration: float) -> float:
+    """How far a run is from the hard constraints of step 2, graded, so that the optimiser's
+    ranking of infeasible candidates (``worst + 1 + violation``) leads it towards feasible
+    ones instead of seeing a plateau:
+
+    * diverged: ``1 + (1 - t_div / duration)``, in (1, 2]: worse than any run that flew the
+      whole scenario, and the earlier the worse;
+    * ``saturated``: the largest fraction of the window a command spends at an amplitude or
+      a rate limit, less the verdict's threshold (``SATURATED_FRACTION``), in (0, 1);
+    * ``chattering``: the largest share of a command's variance above its cut-off, less the
+      threshold (``CHATTERING_HIGH_FREQUENCY``), in (0, 1);
+    * 0 for a run that diverged not and whose actuation is ``ok``.
+
+    Each is at least 1e-3 where the constraint fails (a failure is never free).
+    """
+    if metrics.diverged:
+        t = metrics.divergence_time
+        early = 1.0 if t is None or not math.isfinite(t) or duration <= 0 else min(1.0, max(0.0, 1.0 - t / duration))
+        return 1.0 + max(early, 1e-3)
+    if metrics.actuation == "saturated":
+        limit = max(max(metrics.at_amplitude_limit), max(metrics.at_rate_limit))
+        return float(min(1.0, max(1e-3, limit - SATURATED_FRACTION)))
+    if metrics.actuation == "chattering":
+        return float(min(1.0, max(1e-3, max(metrics.high_frequency_power) - CHATTERING_HIGH_FREQUENCY)))
+    return 0.0
 
 
 def _violation(check) -> float:
