@@ -227,3 +227,30 @@ def test_nominal_law_expressions_take_k_from_the_gains_at_its_nonzeros():
         runtime.expressions(x, e, 0, 0.001, ca.SX.sym("g13", 13))
     with pytest.raises(DesignError, match=r"^gains: expected 0 entries \(none\), found 12$"):
         law.expressions(x, e, 0, 0.001, g)
+
+
+def test_times_folds_a_runtime_number_as_the_baked_law_folds_its_constant():
+    """``_times(k, a, numbers)`` rounds as the baked law's ``c * a`` does: when ``a`` is a
+    product with a symbol of ``numbers`` (a runtime matrix entry, a constant of the baked
+    law) on either side, ``(k g) s``; otherwise ``k a``, also when ``a`` is a product of two
+    other symbols or of an expression of numbers. Checked on values where the two orders
+    round differently (k = 0.1, s = 0.3, s2 = 0.7, g = (0.1, 0.1), found by search), against
+    Python's float arithmetic in the stated order, bit for bit."""
+    from workbench.design.ism import _times
+
+    k, s, s2, g = ca.SX.sym("k"), ca.SX.sym("s"), ca.SX.sym("s2"), ca.SX.sym("g", 2)
+    K, S, S2, G0, G1 = 0.1, 0.3, 0.7, 0.1, 0.1
+    cases = [
+        (g[0] * s, (K * G0) * S),
+        (s * g[0], (K * G0) * S),
+        (s * s2, K * (S * S2)),
+        ((g[0] + g[1]) * s, K * ((G0 + G1) * S)),
+    ]
+    assert (K * G0) * S != K * (S * G0) and K * (S * S2) != (K * S) * S2
+    assert K * ((G0 + G1) * S) != (K * (G0 + G1)) * S
+    for a, want in cases:
+        f = ca.Function("f", [k, s, s2, g], [_times(k, a, g)])
+        assert float(f(K, S, S2, [G0, G1])) == want, a
+    # without numbers a product of symbols is k a (a constant factor still folds)
+    f = ca.Function("f", [k, s, g], [_times(k, s * g[0]), _times(k, 3.0 * s)])
+    assert [float(v) for v in f(K, S, [G0, G1])] == [K * (S * G0), (K * 3.0) * S]
