@@ -254,3 +254,21 @@ def test_times_folds_a_runtime_number_as_the_baked_law_folds_its_constant():
     # without numbers a product of symbols is k a (a constant factor still folds)
     f = ca.Function("f", [k, s, g], [_times(k, s * g[0]), _times(k, 3.0 * s)])
     assert [float(v) for v in f(K, S, [G0, G1])] == [K * (S * G0), (K * 3.0) * S]
+
+
+def test_held_state_takes_g_from_the_gains_with_runtime_matrices():
+    """IsmLaw.held_state (docs/design.md#anti-windup) with runtime matrices and the gains of a
+    candidate with another G (here [1, 3] for the structure's [2, 0.5]): sigma starts at the
+    candidate's G e on the first sample, and s_prev is the candidate's G e - sigma later
+    (numpy by hand); w is held. A gains vector of the wrong length is refused by name."""
+    law = _double_integrator_law(g1=2.0, g2=0.5, runtime=True)
+    cand = _double_integrator_law(g1=1.0, g2=3.0)
+    gains = ca.DM(law.values_for(cand))
+    state, e = np.array([0.25, -0.5, 7.0]), np.array([0.3, -0.2])
+    Gc = np.array([1.0, 3.0])
+    first = np.asarray(ca.evalf(law.held_state(ca.DM(state), ca.DM(e), 1, 1e-3, gains))).ravel()
+    np.testing.assert_allclose(first, [Gc @ e, -0.5, 0.0], rtol=1e-15, atol=1e-15)
+    later = np.asarray(ca.evalf(law.held_state(ca.DM(state), ca.DM(e), 0, 1e-3, gains))).ravel()
+    np.testing.assert_allclose(later, [0.25, -0.5, Gc @ e - 0.25], rtol=1e-15, atol=1e-15)
+    with pytest.raises(DesignError, match=r"^gains: expected 9 entries \(alpha\[0\], beta\[0\], K\[0,0\], .*found 3$"):
+        law.held_state(ca.DM(state), ca.DM(e), 0, 1e-3, ca.DM.zeros(3))
