@@ -278,7 +278,8 @@ class TestInterrupt:
         out = tmp_path / "mc"
         env = dict(os.environ, WORKBENCH_CACHE=str(cache))
         proc = subprocess.Popen([sys.executable, "-m", "workbench.cli", "montecarlo", str(study), "--samples", str(n),
-                                 "--seed", str(SEED), "--workers", "1", "--quiet", "-o", str(out)],
+                                 "--seed", str(SEED), "--workers", "1", "--quiet", "-o", str(out),
+                                 "--samples-per-task", "1"],  # one task per sample: interrupted between them
                                 env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         results = out / "samples.csv"
         deadline = time.monotonic() + 120

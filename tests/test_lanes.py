@@ -201,3 +201,31 @@ def test_the_run_stops_when_every_lane_has_diverged_and_the_rest_is_zero(tmp_pat
     for lane, out in enumerate(outs):
         np.testing.assert_array_equal(out[0][:4, 0], (lane + 1.0) * np.arange(1, 5))
         assert not out[0][4:].any() and not out[5][4:].any()
+
+
+def test_a_shipped_loop_flies_lanes_with_no_compiler(cache, jiang_airframe, monkeypatch, tmp_path):
+    """Source: the scalar compiled run. A campaign's shipped loop (ship_loop with lanes, then
+    pickled and unpickled as the kit is) in a process whose compiler is missing and whose
+    cache is empty: its lane rollout is installed from the carried bytes, nothing is
+    compiled, and its lanes give the scalar runs' bits."""
+    import pickle
+
+    from workbench.campaign.shipping import ship_loop
+    from workbench.simulation import build_cache
+
+    design = load_design(ROOT / "designs" / "jiang2019" / "pp.yaml", airframe=jiang_airframe)
+    sc = Scenario(duration=1.0)
+    loop = ClosedLoop.for_scenario(design, sc, parametric=True)
+    with ca.global_pickle_context():
+        data = pickle.dumps(ship_loop(loop, 1000, cache_dir=cache, lanes=True))
+    with ca.global_unpickle_context():
+        worker = pickle.loads(data)
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    empty = tmp_path / "worker_cache"
+    before = build_cache.compile_count()
+    scenarios = [dataclasses.replace(sc, seed=s) for s in (3, 4)]
+    got = run_lanes(worker, scenarios, plants=[loop.plant_parameters] * 2, cache_dir=empty)
+    assert build_cache.compile_count() == before and loop_lanes(worker, cache_dir=empty).compiled is False
+    assert all(r.settings["lanes"] == loop_lanes(loop, cache_dir=cache).lanes for r in got)
+    for r, s in zip(got, scenarios):
+        _same(r, loop.run(s, plant=loop.plant_parameters, cache_dir=cache))

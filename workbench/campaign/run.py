@@ -252,7 +252,8 @@ def run_campaign(
             try:
                 loops = build_loops(study)
                 loops |= _variant_loops(study, seed, missing, loops)
-                shipped = {n: ship_loop(loop, DEFAULT_CHUNK, cache_dir=cache) for n, loop in loops.items()}
+                shipped = {n: ship_loop(loop, DEFAULT_CHUNK, cache_dir=cache, lanes=samples_per_task > 1)
+                           for n, loop in loops.items()}
             except INFRASTRUCTURE_ERRORS as exc:
                 raise CampaignFailed(f"this process ({worker_name()}) cannot build the closed loops: "
                                      f"{type(exc).__name__}: {exc}", directory=str(out), total=len(study.design_names) * samples,

@@ -9,7 +9,10 @@ controller and the bytes of its compiled rollout library keyed by their build-ca
 A worker unpickles the kit once and puts each library in its build cache under that key
 (:func:`workbench.simulation.build_cache.install_library`): no study file, no synthesis,
 no compiler. A worker on another machine type or CasADi version (where the shipped
-library cannot run) builds the loop itself and then needs a compiler.
+library cannot run) builds the loop itself and then needs a compiler. For tasks of several
+samples the loop also carries its lane rollout (:mod:`workbench.simulation.lanes`, loaded by
+:mod:`ctypes`), installed the same way; a worker whose processor lacks its vector
+instructions runs each sample alone.
 
 The kit is one ``bytes`` object (CasADi's SX graphs are pickled in one
 :func:`casadi.global_pickle_context`), so Dask and process pools move it unchanged.
@@ -26,8 +29,10 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
+from ..errors import SimulationError
 from ..simulation.build_cache import CompiledFunction, install_library
 from ..simulation.closed_loop import ClosedLoop
+from ..simulation.lanes import LaneRollout, install_lanes, lane_description, loop_lanes
 from ..study.loading import Study
 
 __all__ = [
@@ -60,7 +65,17 @@ class ShippedLoop(ClosedLoop):
     library_steps: int = 0
     library_source_size: int = 0
     library_runtime: str = ""
+    lanes_library: bytes = b""
+    lanes: dict = field(default_factory=dict)  # workbench.simulation.lanes.lane_description of it
     _installed: dict = field(default_factory=dict, init=False, repr=False)
+
+    def shipped_lanes(self, cache_dir=None) -> LaneRollout | None:
+        """The carried lane rollout, installed in this process's cache (no compiler), or None
+        when none is carried or this runtime is not the client's
+        (:func:`workbench.simulation.lanes.loop_lanes` then builds one)."""
+        if not self.lanes_library or self.library_runtime != runtime_tag():
+            return None
+        return install_lanes(self.lanes, self.lanes_library, cache_dir=cache_dir)
 
     def compiled(self, n_steps: int, *, expand: bool = True, cache_dir=None) -> CompiledFunction:
         usable = self.library and expand and int(n_steps) == self.library_steps and self.library_runtime == runtime_tag()
@@ -73,15 +88,25 @@ class ShippedLoop(ClosedLoop):
         return self._installed[where]
 
 
-def ship_loop(loop: ClosedLoop, n_steps: int, *, cache_dir=None) -> ShippedLoop:
+def ship_loop(loop: ClosedLoop, n_steps: int, *, cache_dir=None, lanes: bool = False) -> ShippedLoop:
     """Build ``loop``'s rollout of ``n_steps`` here (compiler and cache of this process) and
     return the :class:`ShippedLoop` that carries it, its initial state and health check
-    computed once."""
+    computed once. ``lanes``: its lane rollout too (:mod:`workbench.simulation.lanes`, for
+    tasks of several samples), unless the generator does not write its step."""
     comp = loop.compiled(n_steps, cache_dir=cache_dir)
     fields = {f.name: getattr(loop, f.name) for f in dataclasses.fields(ClosedLoop) if f.init}
+    lane_bytes, lane_desc = b"", {}
+    if lanes:
+        try:
+            built = loop_lanes(loop, cache_dir=cache_dir)
+        except SimulationError:  # an operation the lane generator does not write: scalar runs
+            pass
+        else:
+            lane_bytes, lane_desc = built.library.read_bytes(), lane_description(built)
     shipped = ShippedLoop(
         **fields, library=comp.library.read_bytes(), library_key=comp.key, library_function=comp.function.name(),
         library_steps=int(n_steps), library_source_size=comp.source_size, library_runtime=runtime_tag(),
+        lanes_library=lane_bytes, lanes=lane_desc,
     )
     shipped.initial_state()  # the hover trim (a Newton solve), once, on the client
     _ = shipped.state_check, shipped.plant.state_names

@@ -55,6 +55,7 @@ __all__ = [
     "default_compiler",
     "generate_source",
     "install_library",
+    "place_library",
     "source_key",
 ]
 
@@ -345,6 +346,19 @@ def install_library(name: str, key: str, data: bytes, *, cache_dir: str | PathLi
         another machine).
     """
     t0 = time.perf_counter()
+    lib = place_library(name, key, data, cache_dir=cache_dir)
+    try:
+        ext = ca.external(name, str(lib))
+    except RuntimeError as exc:
+        raise CodegenError(f"cannot load the library {lib} (built for another machine?): {exc}") from exc
+    return CompiledFunction(function=ext, key=key, library=lib, source=lib.with_suffix(".c"),
+                            source_size=int(source_size), compiled=False, build_time=time.perf_counter() - t0)
+
+
+def place_library(name: str, key: str, data: bytes, *, cache_dir: str | PathLike[str] | None = None) -> Path:
+    """Write a library built elsewhere into the cache under its key (what
+    :func:`install_library` does before loading it; for a library loaded by :mod:`ctypes`,
+    :mod:`workbench.simulation.lanes`). Returns its path; CodegenError if it cannot be written."""
     root = _directory(cache_dir)
     lib = root / f"{name}_{key[:24]}.so"
     digest = hashlib.sha256(data).digest()
@@ -362,9 +376,4 @@ def install_library(name: str, key: str, data: bytes, *, cache_dir: str | PathLi
     except OSError as exc:
         raise CodegenError(f"cannot write the library of {name} to the build cache {root}: "
                            f"{exc.strerror or exc}") from exc
-    try:
-        ext = ca.external(name, str(lib))
-    except RuntimeError as exc:
-        raise CodegenError(f"cannot load the library {lib} (built for another machine?): {exc}") from exc
-    return CompiledFunction(function=ext, key=key, library=lib, source=lib.with_suffix(".c"),
-                            source_size=int(source_size), compiled=False, build_time=time.perf_counter() - t0)
+    return lib

@@ -62,17 +62,17 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
-from ..errors import SimulationError
+from ..errors import CodegenError, SimulationError
 from ..model.linearization import REF_SIZE
 from .assembly import assemble_result, run_settings
-from .build_cache import build_library
+from .build_cache import build_library, place_library
 
 if TYPE_CHECKING:
     from .closed_loop import ClosedLoop
     from .result import SimResult
     from .scenario import Scenario
 
-__all__ = ["LANES", "LaneRollout", "compile_lanes", "lane_flags", "lanes_source", "loop_lanes", "run_lanes", "supported_lanes"]
+__all__ = ["LANES", "LaneRollout", "compile_lanes", "install_lanes", "lane_description", "lane_flags", "lanes_source", "loop_lanes", "run_lanes", "supported_lanes"]
 
 #: Runs per call: four doubles fill an AVX2 register.
 LANES = 4
@@ -335,6 +335,8 @@ class LaneRollout:
         Each output's rows per sample.
     compiled : bool
         Whether this build ran the compiler.
+    key : str
+        The build cache's key of the library (:func:`~workbench.simulation.build_cache.source_key`).
     """
 
     name: str
@@ -343,9 +345,13 @@ class LaneRollout:
     sizes_in: tuple[int, ...]
     sizes_out: tuple[int, ...]
     compiled: bool
+    key: str = ""
 
     def __post_init__(self):
-        self._lib = ctypes.CDLL(str(self.library))
+        try:
+            self._lib = ctypes.CDLL(str(self.library))
+        except OSError as exc:
+            raise CodegenError(f"cannot load the lane rollout {self.library} (built for another machine?): {exc}") from exc
         fn = getattr(self._lib, self.name)
         fn.restype = ctypes.c_int
         fn.argtypes = [ctypes.c_int, ctypes.POINTER(ctypes.c_void_p), ctypes.POINTER(ctypes.c_void_p)]
@@ -408,7 +414,25 @@ def compile_lanes(step: ca.Function, name: str, n_held: int = 0, *, lanes: int |
     key, lib, _, compiled = build_library(name, src, cache_dir=cache_dir, flags=lane_flags(extra))
     sizes_in = tuple(f.nnz_in(i) for i in range(f.n_in()) if i != 2)  # x0, ctrl_state0, per sample, held
     sizes_out = tuple(f.size1_out(i) * f.size2_out(i) for i in range(f.n_out()))
-    return LaneRollout(name=name, lanes=L, library=lib, sizes_in=sizes_in, sizes_out=sizes_out, compiled=compiled)
+    return LaneRollout(name=name, lanes=L, library=lib, sizes_in=sizes_in, sizes_out=sizes_out, compiled=compiled,
+                       key=key)
+
+
+def install_lanes(description: dict, data: bytes, *, cache_dir=None) -> LaneRollout:
+    """A lane rollout built elsewhere, put in this process's cache under its key and loaded,
+    with no compiler (:func:`~workbench.simulation.build_cache.place_library`): ``data`` is
+    its library's bytes and ``description`` the :func:`lane_description` of it (a campaign's
+    client ships both)."""
+    d = dict(description)
+    lib = place_library(d["name"], d["key"], data, cache_dir=cache_dir)
+    return LaneRollout(name=d["name"], lanes=int(d["lanes"]), library=lib, sizes_in=tuple(d["sizes_in"]),
+                       sizes_out=tuple(d["sizes_out"]), compiled=False, key=d["key"])
+
+
+def lane_description(built: LaneRollout) -> dict:
+    """What :func:`install_lanes` needs besides the library's bytes (plain data, picklable)."""
+    return {"name": built.name, "key": built.key, "lanes": built.lanes, "sizes_in": list(built.sizes_in),
+            "sizes_out": list(built.sizes_out)}
 
 
 def loop_lanes(loop: ClosedLoop, *, cache_dir: str | PathLike[str] | None = None) -> LaneRollout:
@@ -417,8 +441,10 @@ def loop_lanes(loop: ClosedLoop, *, cache_dir: str | PathLike[str] | None = None
     variants, as a campaign makes them for other sensor numbers)."""
     key = ("lanes", None if cache_dir is None else str(cache_dir))
     if key not in loop._built:
-        loop._built[key] = compile_lanes(loop.step_expanded, f"{loop.name}_lanes{loop._tag}", len(loop._held),
-                                         cache_dir=cache_dir)
+        shipped = getattr(loop, "shipped_lanes", None)  # a campaign's shipped loop carries its library
+        built = shipped(cache_dir) if shipped is not None else None
+        loop._built[key] = built if built is not None else compile_lanes(
+            loop.step_expanded, f"{loop.name}_lanes{loop._tag}", len(loop._held), cache_dir=cache_dir)
     return loop._built[key]
 
 
