@@ -88,8 +88,17 @@ _BINARY_LIBM = {
     ca.OP_POW: "pow", ca.OP_CONSTPOW: "pow", ca.OP_ATAN2: "atan2", ca.OP_FMOD: "fmod",
     ca.OP_HYPOT: "hypot", ca.OP_COPYSIGN: "copysign", ca.OP_REMAINDER: "remainder",
 }
-_ARITH = {ca.OP_ADD: "+", ca.OP_SUB: "-", ca.OP_MUL: "*", ca.OP_DIV: "/"}
-_COMPARE = {ca.OP_LT: "<", ca.OP_LE: "<=", ca.OP_EQ: "==", ca.OP_NE: "!="}
+#: Each other operation's statement on the lane vectors ``a``, ``b``: what CasADi's C of it
+#: computes for one run (module docstring; the ``wb_`` helpers are in :func:`_prelude`).
+_TEMPLATES = {
+    ca.OP_ASSIGN: "{a}", ca.OP_ADD: "{a} + {b}", ca.OP_SUB: "{a} - {b}", ca.OP_MUL: "{a} * {b}",
+    ca.OP_DIV: "{a} / {b}", ca.OP_NEG: "-{a}", ca.OP_SQ: "{a} * {a}", ca.OP_TWICE: "2. * {a}",
+    ca.OP_INV: "1. / {a}", ca.OP_LT: "wb_bool({a} < {b})", ca.OP_LE: "wb_bool({a} <= {b})",
+    ca.OP_EQ: "wb_bool({a} == {b})", ca.OP_NE: "wb_bool({a} != {b})", ca.OP_NOT: "wb_bool({a} == 0)",
+    ca.OP_AND: "wb_bool(({a} != 0) & ({b} != 0))", ca.OP_OR: "wb_bool(({a} != 0) | ({b} != 0))",
+    ca.OP_IF_ELSE_ZERO: "wb_select({a}, {b})", ca.OP_FMIN: "wb_fmin({a}, {b})", ca.OP_FMAX: "wb_fmax({a}, {b})",
+    ca.OP_SIGN: "wb_sign({a})",
+}
 
 
 def _prelude(lanes: int, guard: str | None) -> str:
@@ -219,34 +228,8 @@ def lanes_source(step: ca.Function, name: str, lanes: int = LANES, n_held: int =
                 e = f"P{inp - 4}[{nz}]"
         elif op == ca.OP_CONST:
             e = _constant(f.instruction_constant(k))
-        elif op == ca.OP_ASSIGN:
-            e = a
-        elif op in _ARITH:
-            e = f"{a} {_ARITH[op]} {b}"
-        elif op == ca.OP_NEG:
-            e = f"-{a}"
-        elif op == ca.OP_SQ:
-            e = f"{a} * {a}"
-        elif op == ca.OP_TWICE:
-            e = f"2. * {a}"
-        elif op == ca.OP_INV:
-            e = f"1. / {a}"
-        elif op in _COMPARE:
-            e = f"wb_bool({a} {_COMPARE[op]} {b})"
-        elif op == ca.OP_NOT:
-            e = f"wb_bool({a} == 0)"
-        elif op == ca.OP_AND:
-            e = f"wb_bool(({a} != 0) & ({b} != 0))"
-        elif op == ca.OP_OR:
-            e = f"wb_bool(({a} != 0) | ({b} != 0))"
-        elif op == ca.OP_IF_ELSE_ZERO:
-            e = f"wb_select({a}, {b})"
-        elif op == ca.OP_FMIN:
-            e = f"wb_fmin({a}, {b})"
-        elif op == ca.OP_FMAX:
-            e = f"wb_fmax({a}, {b})"
-        elif op == ca.OP_SIGN:
-            e = f"wb_sign({a})"
+        elif op in _TEMPLATES:
+            e = _TEMPLATES[op].format(a=a, b=b)
         elif op in _UNARY_LIBM:
             e = _libm1(_UNARY_LIBM[op], a, L)
         elif op in _BINARY_LIBM:
