@@ -23,11 +23,14 @@ import numpy as np
 import pytest
 
 from workbench.simulation.metrics import (
+    ACTUATION_FIELDS,
     CHATTERING_HIGH_FREQUENCY,
     CHATTERING_VARIATION,
     DEFAULT_CUTOFF_HZ,
     SATURATED_FRACTION,
+    Metrics,
     _at_amplitude_limit,
+    _per_command,
     _verdict,
     amplitude_spectrum,
     default_window_start,
@@ -169,3 +172,16 @@ def test_amplitude_spectrum_is_computed_in_double_precision():
     assert amp.dtype == np.float64
     np.testing.assert_array_equal(f, f64)
     np.testing.assert_array_equal(amp, amp64)
+
+
+# ----------------------------------------------------------------------------- per-command attributes
+def test_per_command_attributes_read_their_entry_and_state_it():
+    """``_per_command(name, i)`` is the attribute ``<name>_<command>`` of Metrics (the columns
+    of metrics.csv): it reads entry i of the tuple ``name`` and its doc names the entry, the
+    command and the unit (metrics.py builds them at import; called here at test time too)."""
+    row = SimpleNamespace(**{f: (1.0, 2.0, 3.0, 4.0) for f in ACTUATION_FIELDS})
+    p = _per_command("rms_rate", 2)
+    assert isinstance(p, property) and p.fget(row) == 3.0
+    assert p.__doc__ == "``rms_rate[2]`` (lat), rad/s"
+    assert _per_command("high_frequency_cutoff", 0).__doc__ == "``high_frequency_cutoff[0]`` (col), Hz"
+    assert Metrics.at_rate_limit_ped.fget(row) == 4.0 and Metrics.at_rate_limit_ped.__doc__ == "``at_rate_limit[3]`` (ped), -"
