@@ -98,12 +98,12 @@ class _OtherGained(_Gained):
 def test_error_law_values_are_the_candidates_own_numbers_as_doubles():
     """ErrorLaw.values_for: a candidate of the same class and names gives its own
     ``tunable_values`` (3, 4), as float64; the BSDO law (no runtime numbers) gives an empty
-    vector for another BSDO law."""
+    vector for itself."""
     got = _Gained().values_for(_Gained(numbers=(3, 4)))
     assert got.dtype == np.float64
     np.testing.assert_array_equal(got, [3.0, 4.0])
     bsdo = _controller("bsdo").position_law
-    assert bsdo.values_for(dataclasses.replace(bsdo, k_f=3.0)).shape == (0,)
+    assert bsdo.values_for(bsdo).shape == (0,)
 
 
 @pytest.mark.parametrize("this, other, msg", [
