@@ -272,3 +272,31 @@ def test_held_state_takes_g_from_the_gains_with_runtime_matrices():
     np.testing.assert_allclose(later, [0.25, -0.5, Gc @ e - 0.25], rtol=1e-15, atol=1e-15)
     with pytest.raises(DesignError, match=r"^gains: expected 9 entries \(alpha\[0\], beta\[0\], K\[0,0\], .*found 3$"):
         law.held_state(ca.DM(state), ca.DM(e), 0, 1e-3, ca.DM.zeros(3))
+
+
+@pytest.mark.parametrize("eps", [0.25, 2.0])
+def test_boundary_layer_law_inside_and_outside_the_layer_by_hand(eps):
+    """Sec. 4.1.5 (BoundaryLayerLaw): u1 = -rho q / eps inside the layer (||q|| < eps) and
+    -rho q / ||q|| outside, q = (G B)^T s, s = G e - sigma; nu = K e + u1 and sigma+ = sigma +
+    Ts G (A + B K) e. On the double integrator (G = [2, 0.5], K = [-2, -3], rho = 3), baked,
+    tunable and with runtime matrices, for a layer thinner and thicker than 1 (eps = 2: the
+    layer's value is eps itself, not eps^(3/2))."""
+    from workbench.design.ism import BoundaryLayerLaw
+
+    Ts, e = 0.01, np.array([0.3, -0.2])
+    for sigma in (0.5, 0.1, -10.0):
+        s = 2.0 * e[0] + 0.5 * e[1] - sigma
+        q = 0.5 * s
+        u1 = -3.0 * q / (eps if abs(q) < eps else abs(q))
+        nu = -2.0 * e[0] - 3.0 * e[1] + u1
+        sigma_next = sigma + Ts * ((0.5 * -2.0) * e[0] + (2.0 + 0.5 * -3.0) * e[1])
+        for runtime in (False, True):
+            law = _double_integrator_law(law=BoundaryLayerLaw(3.0, eps), runtime=runtime)
+            x, ee, g = ca.SX.sym("x", 1), ca.SX.sym("e", 2), ca.SX.sym("g", len(law.tunable_names))
+            for tunable in (False, True):
+                out = law.expressions(x, ee, 0, Ts, g if tunable else None)
+                f = ca.Function("f", [x, ee, g], list(out))
+                got_nu, got_state, got_s = (float(v) for v in f(sigma, e, law.tunable_values()))
+                assert got_s == pytest.approx(s, rel=1e-14, abs=1e-15)
+                assert got_nu == pytest.approx(nu, rel=1e-13, abs=1e-15), (sigma, runtime, tunable)
+                assert got_state == pytest.approx(sigma_next, rel=1e-14)
