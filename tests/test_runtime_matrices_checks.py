@@ -300,3 +300,23 @@ def test_boundary_layer_law_inside_and_outside_the_layer_by_hand(eps):
                 assert got_s == pytest.approx(s, rel=1e-14, abs=1e-15)
                 assert got_nu == pytest.approx(nu, rel=1e-13, abs=1e-15), (sigma, runtime, tunable)
                 assert got_state == pytest.approx(sigma_next, rel=1e-14)
+
+
+@dataclasses.dataclass(frozen=True)
+class _ColumnGained(_Gained):
+    """A hand-written law whose own numbers come as a column (2 x 1)."""
+
+    def tunable_values(self):
+        return np.array(self.numbers, dtype=float).reshape(-1, 1)
+
+
+def test_controller_values_are_one_flat_vector_of_both_laws():
+    """Controller.values_for concatenates the position law's values, then the yaw law's, as
+    one flat float64 vector even when a law gives its numbers as a column (as
+    Controller.tunable_values does)."""
+    ctrl = dataclasses.replace(_controller("bsdo"), position_law=_ColumnGained(), yaw_law=_ColumnGained(numbers=(5, 6)))
+    other = dataclasses.replace(ctrl, position_law=_ColumnGained(numbers=(3, 4)))
+    got = ctrl.values_for(other)
+    assert got.dtype == np.float64 and got.shape == (4,)
+    np.testing.assert_array_equal(got, [3.0, 4.0, 5.0, 6.0])
+    np.testing.assert_array_equal(ctrl.tunable_values(), [1.0, 2.0, 5.0, 6.0])
