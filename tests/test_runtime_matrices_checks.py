@@ -38,7 +38,8 @@ def test_nominal_law_values_are_the_candidates_k_at_this_ks_nonzeros():
     """pp.yaml's position law u = K e (K 3x12, the nonzeros K[i, i + 3k] of Sec. 4.1.1's
     chain): with runtime matrices the values for a candidate are the candidate's K at those
     12 entries, row-major, as float64 even for an integer K (the gains of a compiled loop
-    are doubles); without them, nothing."""
+    are doubles); without them nothing for its own K, and a refusal for another K (baked:
+    test_numbers_baked_into_a_function_are_never_silently_replaced_by_its_own)."""
     law = _controller("pp").position_law
     runtime = dataclasses.replace(law, runtime_matrices=True)
     K = np.zeros((3, 12), dtype=int)
@@ -48,7 +49,9 @@ def test_nominal_law_values_are_the_candidates_k_at_this_ks_nonzeros():
     got = runtime.values_for(cand)
     assert got.dtype == np.float64
     np.testing.assert_array_equal(got, [-1, -2, -3, -4, -11, -12, -13, -14, -21, -22, -23, -24])
-    assert law.values_for(cand).shape == (0,)
+    assert law.values_for(law).shape == (0,)
+    with pytest.raises(DesignError, match="baked"):
+        law.values_for(cand)
 
 
 def test_nominal_law_refuses_a_nonzero_at_a_structural_zero_by_its_first_entry():
@@ -320,3 +323,33 @@ def test_controller_values_are_one_flat_vector_of_both_laws():
     assert got.dtype == np.float64 and got.shape == (4,)
     np.testing.assert_array_equal(got, [3.0, 4.0, 5.0, 6.0])
     np.testing.assert_array_equal(ctrl.tunable_values(), [1.0, 2.0, 5.0, 6.0])
+
+
+def test_numbers_baked_into_a_function_are_never_silently_replaced_by_its_own():
+    """A bug the mutation run found (2026-12-18): ``Controller.values_for`` promises a
+    DesignError when the candidate cannot be represented, but a law whose numbers are baked
+    into the Function (BSDO's gains and k_f; K and G of a nominal or ISM law without
+    runtime matrices) returned the candidate's tunable numbers only, so that the loop flew
+    its own baked numbers for the candidate. Source: that contract. The same numbers are
+    represented; other baked numbers are refused, each by name; other sliding gains of an
+    ISM law (its runtime numbers) still are represented."""
+    bsdo = _controller("bsdo")
+    assert bsdo.with_runtime_matrices().values_for(bsdo).shape == (0,)
+    for change in ({"gains": (2.0, 8.0, 30.0, 60.0)}, {"k_f": 3.0}):
+        other = dataclasses.replace(bsdo, position_law=dataclasses.replace(bsdo.position_law, **change))
+        with pytest.raises(DesignError, match="backstepping gains .* baked into its Function"):
+            bsdo.with_runtime_matrices().values_for(other)
+    pp = _controller("pp")
+    K = np.asarray(pp.position_law.K, dtype=float)
+    other = dataclasses.replace(pp, position_law=dataclasses.replace(pp.position_law, K=1.5 * K))
+    with pytest.raises(DesignError, match="candidate's K is not this law's"):
+        pp.values_for(other)
+    np.testing.assert_array_equal(pp.with_runtime_matrices().values_for(other)[:2], (1.5 * K)[np.nonzero(K)][:2])
+    ism = _controller("pp_output_ism")
+    law = ism.position_law
+    moved = dataclasses.replace(ism, position_law=dataclasses.replace(law, K=1.5 * np.asarray(law.K)))
+    with pytest.raises(DesignError, match="K or G is not this law's"):
+        ism.values_for(moved)
+    gentler = dataclasses.replace(law, law=dataclasses.replace(law.law, alpha=0.5, beta=0.25))
+    got = ism.values_for(dataclasses.replace(ism, position_law=gentler))
+    np.testing.assert_array_equal(got[:6], [0.5] * 3 + [0.25] * 3)

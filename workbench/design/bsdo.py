@@ -49,6 +49,16 @@ class BacksteppingObserverLaw(ErrorLaw):
     k_f: float
     prefix: str = ""
 
+    def values_for(self, other: ErrorLaw) -> np.ndarray:
+        """No runtime numbers (the gains and k_f are baked into the Function): ``other`` is
+        represented only when it is this law's structure with the same numbers; DesignError
+        otherwise, never a loop that silently flies this law's gains."""
+        values = super().values_for(other)
+        if tuple(map(float, other.gains)) != tuple(map(float, self.gains)) or float(other.k_f) != float(self.k_f):
+            raise DesignError(f"the candidate's backstepping gains {tuple(other.gains)}, k_f {other.k_f} are not this "
+                              f"law's {tuple(self.gains)}, k_f {self.k_f}, which are baked into its Function")
+        return values
+
     def __post_init__(self):
         r = self.system.n // self.system.m
         if len(self.gains) != r:

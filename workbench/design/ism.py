@@ -270,13 +270,17 @@ class IsmLaw(ErrorLaw):
         DesignError
             ``other`` is not of this structure (another sliding law or size), or a matrix of
             ``other`` has a nonzero where this law has a structural zero (that candidate
-            cannot be represented in this Function: it needs its own).
+            cannot be represented in this Function: it needs its own), or, without
+            ``runtime_matrices``, ``other``'s K or G is not this law's (baked).
         """
         if (not isinstance(other, IsmLaw) or type(other.law) is not type(self.law)
                 or other.G.shape != self.G.shape or other.K.shape != self.K.shape):
             raise DesignError(f"{self.prefix or 'ISM '}law: the candidate's law is not of this structure "
                               f"({type(self.law).__name__}, G {self.G.shape[0]}x{self.G.shape[1]})")
         values = [other._sliding_values()]
+        if not self.runtime_matrices and not (np.array_equal(other.K, self.K) and np.array_equal(other.G, self.G)):
+            raise DesignError(f"{self.prefix or 'ISM '}law: the candidate's K or G is not this law's, whose matrices are "
+                              "baked into its Function: build the controller with_runtime_matrices() to run them")
         if self.runtime_matrices:
             theirs = other.law_matrices()
             for key, entries in self.matrix_pattern.items():

@@ -114,11 +114,15 @@ class NominalLaw(ErrorLaw):
     def values_for(self, other: ErrorLaw) -> np.ndarray:
         """``other``'s K at this law's nonzeros (with ``runtime_matrices``; else nothing).
         DesignError when ``other`` is not a NominalLaw of this shape, or its K has a nonzero
-        where this K is 0 (a structural zero of the Function)."""
+        where this K is 0 (a structural zero of the Function), or, without
+        ``runtime_matrices``, its K is not this law's (baked into the Function)."""
         if not isinstance(other, NominalLaw) or np.shape(other.K) != np.shape(self.K):
             raise DesignError(f"the candidate's law ({type(other).__name__}) is not of this structure "
                               f"(a nominal gain K {np.shape(self.K)[0]}x{np.shape(self.K)[1]})")
         if not self.runtime_matrices:
+            if not np.array_equal(np.asarray(other.K, dtype=float), np.asarray(self.K, dtype=float)):
+                raise DesignError("the candidate's K is not this law's, whose K is baked into its Function: "
+                                  "build the controller with_runtime_matrices() to run other gains")
             return np.zeros(0)
         K = np.asarray(other.K, dtype=float)
         outside = K.copy()
