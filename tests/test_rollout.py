@@ -154,12 +154,12 @@ def test_a_reference_of_the_wrong_size_is_refused():
 
 
 def test_the_rewritten_c_gives_the_bits_of_casadis_own_evaluation(tmp_path):
-    """Source: CasADi's virtual machine (C++ ``std::fmax``, ``std::fmin`` and its own
+    """Source: CasADi's virtual machine (its own evaluation of ``fmax``, ``fmin`` and
     ``if_else``), an independent evaluation of the same Function. The C that
     `without_branches` rewrites (a bit-mask select for ``if_else(c, b, 0)``, ``fmax`` and
     ``fmin`` inline, CasADi's helpers ``static``) gives the same bits on every pair of
-    special values: signed zeros (glibc keeps the first of a tie), infinities, NaN,
-    subnormals."""
+    special values: signed zeros (the VM keeps the first of a tie, where glibc's fmax and
+    fmin give the second), infinities, NaN, subnormals."""
     import re
 
     from workbench.simulation.build_cache import generate_source

@@ -10,8 +10,8 @@ Function's instructions (``instruction_id``, ``instruction_input``, ...) become
 statements on ``L``-wide vectors of doubles (gcc's vector extension), one per work
 variable of the Function. What each operation computes in a lane is what CasADi's C of
 the same operation computes for one run, so each lane gives the bits of the scalar
-compiled rollout (:func:`workbench.simulation.rollout.rollout_source`), which gives those
-of CasADi's virtual machine:
+compiled rollout (:func:`workbench.simulation.rollout.rollout_source`), whose numbers are
+those of CasADi's virtual machine:
 
 * ``+ - * /``, negation, ``sq`` (``x*x``), ``twice`` (``2.*x``), ``inv`` (``1./x``): the
   vector instructions, which round each lane as the scalar ones do (no ``-ffast-math``,
@@ -19,15 +19,16 @@ of CasADi's virtual machine:
 * comparisons and ``not``/``and``/``or``: a lane mask turned into 1.0 or +0.0 (C's
   ``(x<y)`` as a double), NaN compared as C compares it;
 * ``if_else(c, b, 0)``: the bits of ``b`` where ``c != 0`` (NaN counts as true), else +0;
-* ``fmin``/``fmax`` with glibc's semantics (:data:`~workbench.simulation.rollout._MINMAX`);
+* ``fmin``/``fmax`` as the scalar rollout's rewrite writes them (:data:`~workbench.simulation.rollout._MINMAX`);
 * the C library's functions (``sin``, ``cos``, ``tan``, ``atan2``, ``sqrt``, ``floor``,
   ...): called once per lane, the same function on the same double, so the same result
   (gcc pairs a lane's ``sin`` and ``cos`` into one ``sincos``, as it does for the scalar
   code).
 
-tests/test_lanes.py checks each operation on special values against CasADi's virtual
-machine, and whole closed loops (ideal, with servos and sensors, diverging) lane by lane
-against the scalar compiled rollout, bit for bit.
+tests/test_lanes.py checks each operation on special values against the scalar rollout's
+C of it, bit for bit (and against CasADi's virtual machine, number for number: its ``log`` of a
+negative number is +NaN where the C library's is -NaN), and whole closed loops (ideal, with
+servos and sensors, diverging) lane by lane against the scalar compiled rollout, bit for bit.
 
 The loop over the samples is in the C as well: the state and the controller state stay
 in vectors from one sample to the next, and the run stops at the first sample at which

@@ -116,8 +116,11 @@ static casadi_real wb_if_else_zero(casadi_real c, casadi_real b) {
   return b;
 }
 """
-#: CasADi's C99 fmax and fmin call the C library; the same values inline (glibc's: a NaN
-#: argument gives the other one, a tie the first; tests/test_rollout.py checks the special values).
+#: CasADi's C99 fmax and fmin call the C library; these are the same comparisons inline, with
+#: the semantics of CasADi's virtual machine: a NaN argument gives the other one, a tie the
+#: first, +0 and -0 included (glibc's fmax and fmin give the second of a +0/-0 tie, measured:
+#: the one case in which this rewrite changes a result; tests/test_rollout.py checks the
+#: special values against the VM).
 _MINMAX = (("  return fmax(x, y);", "  return x != x ? y : (y != y ? x : (x >= y ? x : y));"),
            ("  return fmin(x, y);", "  return x != x ? y : (y != y ? x : (x <= y ? x : y));"))
 _IF_ELSE_ZERO = re.compile(r"\((a\d+)\?(a\d+):0\)")
@@ -138,8 +141,10 @@ def without_branches(src: str) -> str:
       sample: mispredicted branches. Measured on the realistic PP + output ISM loop
       (benchmarks/realism.py): about 7 % of its rollout.
     * the bodies of ``casadi_fmax`` / ``casadi_fmin``: a call of the C library's
-      ``fmax`` / ``fmin`` becomes the same comparison inline (glibc's semantics: the other
-      argument for a NaN, the first for a tie, so +0 and -0 come out as glibc's).
+      ``fmax`` / ``fmin`` becomes the same comparison inline, with the VM's semantics (the
+      other argument for a NaN, the first for a tie: for a tie of +0 and -0 the C library
+      gives the second, the one case where the rewrite changes a bit, now as the VM and
+      the ``vm`` backend compute it).
     * CasADi's helpers (``casadi_sq``, ``casadi_fabs``, ``casadi_sign``, ...) become
       ``static``: gcc then inlines them, where in a shared library it calls each through
       the PLT (their names could be interposed). Measured on PP + output ISM's ideal
