@@ -121,8 +121,26 @@ def test_a_rollout_function_of_the_wrong_signature_is_refused(what):
         fn, extra, x0 = _rollout(_step(False), M), [], np.zeros(3)
     else:  # a rollout of another chunk length than the caller's M
         fn, extra = _rollout(_step(False), M + 1), []
-    with pytest.raises(SimulationError, match="the rollout Function does not have the expected signature"):
+    with pytest.raises(SimulationError, match="^the rollout Function does not have the expected signature$"):
         _chunked(fn, M, x0, c0, refs, winds, extra)
+
+
+@pytest.mark.parametrize("backend", ["vm", "compiled"])
+def test_integer_states_and_held_inputs_are_taken_as_doubles(tmp_path, backend):
+    """Source: the module docstring's closed form, with ``x0``, ``c0`` and the held ``p``
+    given as integer arrays (a caller's ``np.array([1, 2])``): the rollout reads them as the
+    doubles they stand for, not as the bytes of 64-bit integers (a survivor of the mutation
+    run of 2026-12-18, fifth session: without the conversions, every number is garbage)."""
+    N, M = 7, 3
+    rng = np.random.default_rng(5)
+    refs, winds = rng.normal(size=(N, N_REF)), rng.normal(size=(N, N_WIND))
+    x0, c0, p = np.array([1, -2]), np.array([3]), np.array([2, 1])
+    step = _step(True)
+    fn = _rollout(step, M) if backend == "vm" else _compiled(step, M, tmp_path)
+    X, C, _ = _chunked(fn, M, x0, c0, refs, winds, [p])
+    x_want, c_want = _expected(x0.astype(float), c0.astype(float), refs, winds, p.astype(float))
+    np.testing.assert_allclose(X, x_want, rtol=1e-13, atol=1e-13)
+    np.testing.assert_array_equal(C[:, 0], c_want)
 
 
 def test_reference_samples_memo_keeps_lengths_and_references_apart():
