@@ -204,24 +204,24 @@ def run_rows(study: Study, loops: dict, seed: int, sample_ids: Sequence[int], na
     return [rows[sid, n] for sid in sample_ids for n in names]
 
 
-#: Loop builds (``id`` of a loop's ``_built``) whose lane rollout could not be made here,
-#: and why: their samples are run one at a time, without trying again.
-_NO_LANES: dict[int, str] = {}
+#: The key under which a loop's builds remember that its lane rollout cannot be made in this
+#: process (the cause): its samples are then run one at a time, without trying again.
+NO_LANES = "lanes unavailable"
 
 
 def _lane_results(members: list, name: str, cache_dir: str | None) -> list | None:
     """The results of ``members`` (``(sample, plant, scenario, loop)`` of one loop
-    structure) run in lanes, or None when they are not (one sample; a lane rollout that
-    cannot be built or run here: the caller then runs each sample alone, which reports
-    its own errors)."""
+    structure) run in lanes, or None when they are not (one sample; a loop without builds;
+    a lane rollout that cannot be built or run here: the caller then runs each sample
+    alone, which reports its own errors)."""
     loop = members[0][3]
-    key = id(getattr(loop, "_built", loop))
-    if len(members) < 2 or key in _NO_LANES:
+    built = getattr(loop, "_built", None)
+    if len(members) < 2 or built is None or NO_LANES in built:
         return None
     try:
         loop_lanes(loop, cache_dir=cache_dir)
     except Exception as exc:  # noqa: BLE001 - no lanes for this loop here (no compiler, an operation not written)
-        _NO_LANES[key] = _cause(exc)
+        built[NO_LANES] = _cause(exc)
         return None
     try:
         return run_lanes(loop, [m[2] for m in members], plants=[m[1] for m in members], loops=[m[3] for m in members],
