@@ -257,7 +257,10 @@ def describe(design, *, name: str | None = None, precision: str = "double") -> d
     if x0.shape != (ctrl.n_state,):
         raise CodegenError(f"initial_state() must have length n_state = {ctrl.n_state}, got {x0.shape}")
     source = design.source
-    return {
+    # the state estimator inside the step (docs/estimator.md): its schedule, noise and gains;
+    # the key is absent without one, so the manifests of designs without one are unchanged
+    estimator = {} if ctrl.estimator is None else {"estimator": ctrl.estimator.settings()}
+    return estimator | {
         "name": name,
         "NAME": NAME,
         "design": design.name,

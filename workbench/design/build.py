@@ -29,6 +29,7 @@ from ..model.linearization import FeedbackLinearization
 from ..notebook import html_table
 from .bsdo import BacksteppingObserverLaw
 from .controller import Controller
+from .estimator import NavigationFilter
 from .error_dynamics import ErrorSystem, ErrorSystems, error_systems
 from .ism import BoundaryLayerLaw, IsmLaw, SecondOrderLaw, check_gb, output_manifold, projection_manifold
 from .laws import ErrorLaw, NominalLaw
@@ -264,7 +265,24 @@ class Design:
             actuator_lower=self.airframe.actuator_lower,
             actuator_upper=self.airframe.actuator_upper,
             rate_limit=self.airframe.actuator_model().rate_limits,
+            estimator=self.estimator,
         )
+
+    @cached_property
+    def estimator(self) -> NavigationFilter | None:
+        """The design file's state estimator (its ``estimator`` section), or None."""
+        e = self.spec.estimator
+        if e is None:
+            return None
+        try:
+            return NavigationFilter(
+                sample_time=self.sample_time, gnss_every=e.gnss.every, gnss_latency=e.gnss.latency,
+                position_sigma=e.gnss.position_sigma, velocity_sigma=e.gnss.velocity_sigma,
+                acceleration_noise=e.acceleration_noise, disturbance_drift=e.disturbance_drift,
+                attitude_sigma=e.ahrs.attitude_sigma, rate_sigma=e.ahrs.rate_sigma,
+                angular_acceleration_noise=e.angular_acceleration_noise, computation_delay=e.computation_delay)
+        except DesignError as exc:
+            raise exc.located(self.source or "<design>") from exc
 
 
 # ----------------------------------------------------------------------------- building

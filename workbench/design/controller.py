@@ -8,7 +8,9 @@
   the first sample), then the position and yaw laws' states (ISM integrals, integrated
   sliding input, previous s, or the BSDO observer states).
 * ``meas``: the measured plant state [P, V, Theta, omega] (12; flapping states are not
-  measured, Assumption 2 is full state feedback of the rigid body).
+  measured, Assumption 2 is full state feedback of the rigid body). With an ``estimator``
+  (:class:`~workbench.design.estimator.NavigationFilter`) the law runs on its estimate of
+  that state instead, and the filter's states follow the law's in ``state``.
 * ``ref``: the reference vector (18) of :mod:`workbench.model.linearization`.
 * ``gains`` (``step_tunable`` only): the laws' numbers named by
   :attr:`Controller.tunable_names` (the sliding laws' alpha and beta, or rho and epsilon),
@@ -44,6 +46,7 @@ import numpy as np
 from ..errors import DesignError
 from ..model.linearization import REF_SIZE, FeedbackLinearization
 from ..signals import COMMAND, MEASUREMENT, PHI, THETA_ANGLE, V, aux_names, controller_state_names
+from .estimator import NavigationFilter
 from .laws import ErrorLaw
 
 __all__ = ["Controller", "minimum_thrust", "T_MIN_FRACTION", "COS_MIN", "STATUS_OK", "STATUS_THRUST", "STATUS_ATTITUDE"]
@@ -77,6 +80,9 @@ class Controller:
     rate_limit: np.ndarray | None = field(default=None, compare=False)
     #: Conditional integration while a command is limited (module docstring).
     anti_windup: bool = True
+    #: The state estimator between the sensors and the law (docs/estimator.md), or None:
+    #: the law then runs on the measurement itself (Assumption 2).
+    estimator: NavigationFilter | None = None
 
     def __post_init__(self):
         r = self.rate_limit
@@ -99,6 +105,8 @@ class Controller:
         names = controller_state_names(self.position_law.state_names, self.yaw_law.state_names)
         if self.rate_limit is not None:
             names += tuple(f"u_prev[{c}]" for c in COMMAND.names)
+        if self.estimator is not None:
+            names += self.estimator.state_names
         return names
 
     @property
@@ -120,6 +128,8 @@ class Controller:
         parts = [[af.mass * af.gravity, 0.0, 0.0], self.position_law.initial_state(), self.yaw_law.initial_state()]
         if self.rate_limit is not None:
             parts.append(self.linearization.hover_trim().commands)
+        if self.estimator is not None:
+            parts.append(self.estimator.initial_state(self.linearization.hover_trim().commands))
         return np.concatenate(parts)
 
     @property
@@ -195,8 +205,12 @@ class Controller:
         nP = len(self.position_law.state_names)
         nY = len(self.yaw_law.state_names)
         sP, sY = state[3 : 3 + nP], state[3 + nP : 3 + nP + nY]
+        est = self.estimator
+        x_hat = meas  # the rigid-body state the law runs on: the measurement, or the estimator's
+        if est is not None:
+            x_hat, est_parts = est.correct(state[self.n_state - est.n_state :], meas, first)
 
-        xi = ca.vertcat(meas, T, Td)
+        xi = ca.vertcat(x_hat, T, Td)
         e_P, e_psi = lin.error_coordinates(xi, ref)
         f_P, f_psi = lin.drift(xi, ref)
         nu_P, sP_next, s_P = self.position_law.expressions(sP, e_P, first, Ts, g_P)
@@ -204,7 +218,7 @@ class Controller:
         u_P = -f_P + nu_P
         u_psi = -f_psi + nu_psi
         v = lin.transition_inputs(xi, u_P, u_psi)
-        u_c = lin.commands_from_transition(meas, T, v)
+        u_c = lin.commands_from_transition(x_hat, T, v)
         Tdd = v[3]
         T_now = T
         limited = ca.DM.zeros(len(COMMAND))
@@ -214,7 +228,7 @@ class Controller:
             limited = limited + (u_amp != u_c)
             u_c = u_amp
         if self.rate_limit is not None:
-            u_prev = state[3 + nP + nY :]
+            u_prev = state[3 + nP + nY : 3 + nP + nY + len(COMMAND)]
             step = ca.DM(self.rate_limit * Ts)
             u_rate = ca.fmin(ca.fmax(u_c, u_prev - step), u_prev + step)
             limited = limited + (u_rate != u_c)
@@ -222,16 +236,18 @@ class Controller:
             tail = [u_c]
         if self.limited:
             # the extension integrates the thrust the limited collective really makes
-            T_now = lin.model.thrust(meas[V], u_c[COL])
+            T_now = lin.model.thrust(x_hat[V], u_c[COL])
             if self.anti_windup:
                 hold_P = ca.fmax(ca.fmax(limited[COL], limited[LON]), limited[LAT]) > 0
                 hold_Y = limited[PED] > 0
                 sP_next = ca.if_else(hold_P, self.position_law.held_state(sP, e_P, first, Ts, g_P), sP_next)
                 sY_next = ca.if_else(hold_Y, self.yaw_law.held_state(sY, e_psi, first, Ts, g_Y), sY_next)
+        if est is not None:
+            tail.append(est.predict(est_parts, lin.model, T_now, u_c))
         state_next = ca.vertcat(T_now + Ts * Td + 0.5 * Ts**2 * Tdd, Td + Ts * Tdd, 1, sP_next, sY_next, *tail)
         aux = ca.vertcat(e_P, e_psi, s_P, s_psi, u_P, u_psi)
         t_min = minimum_thrust(af)
-        cos_ok = ca.logic_and(ca.fabs(ca.cos(meas[PHI])) > COS_MIN, ca.fabs(ca.cos(meas[THETA_ANGLE])) > COS_MIN)
+        cos_ok = ca.logic_and(ca.fabs(ca.cos(x_hat[PHI])) > COS_MIN, ca.fabs(ca.cos(x_hat[THETA_ANGLE])) > COS_MIN)
         status = ca.if_else(T <= t_min, STATUS_THRUST, ca.if_else(cos_ok, STATUS_OK, STATUS_ATTITUDE))
         return ca.Function(
             f"{self.name}_step{'_tunable' if tunable else ''}",

@@ -8,7 +8,8 @@ subsystem (position, Eq. 29; yaw, Eq. 30) either
   sliding law ``second_order`` (Eq. 23) or ``boundary_layer`` (Sec. 4.1.5)), or
 * ``backstepping`` gains, with the disturbance ``observer`` of Sec. 4.1.6 (BSDO).
 
-An optional ``verification`` section overrides the margin thresholds of ``verify``
+An optional ``estimator`` section puts a state estimator between the sensors and the law
+(:class:`EstimatorSpec`, docs/estimator.md). An optional ``verification`` section overrides the margin thresholds of ``verify``
 (:class:`VerificationSpec`; the defaults live in
 ``workbench.verification.margins.MarginThresholds``).
 
@@ -28,9 +29,12 @@ from ..config import Frozen, PositiveReal, Real, c_identifier_problem, found, re
 
 __all__ = [
     "BacksteppingSpec",
+    "AhrsSpec",
     "BoundaryLayerSpec",
     "ChannelSpec",
     "DesignSpec",
+    "EstimatorSpec",
+    "GnssSpec",
     "GainSpec",
     "HinfSpec",
     "IsmSpec",
@@ -198,6 +202,43 @@ class VerificationSpec(Frozen):
         return {k: float(getattr(self, k)) for k in sorted(self.model_fields_set)}
 
 
+class GnssSpec(Frozen):
+    """The GNSS receiver as the estimator knows it: its schedule and its noise."""
+
+    every: int = Field(ge=1, description="samples between fixes (100 at 1 kHz = 10 Hz)")
+    latency: int = Field(ge=0, description="age of a fix when the controller sees it, samples (< every)")
+    position_sigma: PositiveReal = Field(description="position noise per axis, m")
+    velocity_sigma: PositiveReal = Field(description="velocity noise per axis, m/s")
+
+    @field_validator("latency")
+    @classmethod
+    def _one_fix_in_flight(cls, v: int, info) -> int:
+        every = info.data.get("every")
+        if every is not None and not v < every:
+            raise PydanticCustomError("latency_not_below_every", "expected fewer samples than every = {every} (one "
+                                      "fix in flight at a time)", {"every": every})
+        return v
+
+
+class AhrsSpec(Frozen):
+    """The attitude and gyro readings (every sample) as the estimator knows them."""
+
+    attitude_sigma: PositiveReal = Field(description="attitude noise per axis, rad")
+    rate_sigma: PositiveReal = Field(description="body-rate noise per axis, rad/s")
+
+
+class EstimatorSpec(Frozen):
+    """The controller's state estimator (``workbench.design.estimator.NavigationFilter``):
+    the sensors it fuses and the process noise of its two Kalman filters."""
+
+    gnss: GnssSpec
+    ahrs: AhrsSpec
+    acceleration_noise: PositiveReal = Field(description="white acceleration noise density, m/s^2/sqrt(Hz)")
+    disturbance_drift: PositiveReal = Field(description="random-walk density of the unmodelled acceleration, m/s^3/sqrt(Hz)")
+    angular_acceleration_noise: PositiveReal = Field(description="white angular-acceleration noise density, rad/s^2/sqrt(Hz)")
+    computation_delay: Literal[0, 1] = Field(default=1, description="samples between computing and applying a command")
+
+
 class DesignSpec(Frozen):
     """A controller design file."""
 
@@ -208,6 +249,7 @@ class DesignSpec(Frozen):
     position: ChannelSpec
     yaw: ChannelSpec
     observer: ObserverSpec | None = None
+    estimator: EstimatorSpec | None = None
     verification: VerificationSpec | None = None
 
     @field_validator("name")

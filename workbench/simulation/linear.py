@@ -32,8 +32,9 @@ Two cases need more than one Jacobian:
   driven by any other state or input, or act on no other state and no output; the
   transfer function of the broken loop is then unchanged. Their stability is Theorem 1's
   (the reachability check of verify), not a linear one.
-* **A sensor read every n > 1 samples** makes the loop periodic (period P, the least
-  common multiple of the ``every`` of the groups): its stability is the spectral radius of
+* **A sensor read every n > 1 samples**, or an estimator that applies a GNSS fix every n
+  samples, makes the loop periodic (period P, the least common multiple of the ``every``
+  of the groups and of the estimator's fix period): its stability is the spectral radius of
   the monodromy matrix ``J_{P-1} ... J_0`` (one Jacobian per phase of the reads), reported
   per sample as ``rho(Phi)^(1/P)`` (:func:`periodic_spectral_radius`). Margins of a
   periodic loop are not those of an LTI loop and are not computed.
@@ -136,8 +137,23 @@ def spectral_radius(J: np.ndarray) -> float:
 
 
 def read_period(loop) -> int:
-    """P: the loop repeats every P samples (the least common multiple of the sensors' ``every``)."""
-    return int(math.lcm(*(int(e) for e in loop.sensors.every_vector())))
+    """P: the loop repeats every P samples (the least common multiple of the sensors' ``every``
+    and of the controller's estimator's fix period, whose correction runs at one phase)."""
+    est = getattr(loop.controller, "estimator", None)
+    periods = [int(e) for e in loop.sensors.every_vector()] + ([int(est.gnss_every)] if est is not None else [])
+    return int(math.lcm(*periods))
+
+
+def _at_phase(loop, c_star: np.ndarray, phase: int) -> np.ndarray:
+    """The controller state ``c_star`` with its estimator's receiver phase set to that of
+    sample ``phase`` (``phase mod every``; the filter's phase is 0 at sample 0): the
+    fixed point's own phase (1, after one sample) would put every Jacobian at one phase."""
+    est = getattr(loop.controller, "estimator", None)
+    if est is None:
+        return c_star
+    c = np.array(c_star, dtype=float)
+    c[loop.controller.n_state - est.n_state + est.phase_index] = phase % est.gnss_every
+    return c
 
 
 def _hover_inputs(loop, psi: float = 0.0, phase: int = 0):
@@ -165,7 +181,7 @@ def periodic_spectral_radius(loop, lin: LoopLinearization, psi: float = 0.0) -> 
     mats = []
     for k in range(P):
         ref, exo = _hover_inputs(loop, psi, phase=k)
-        Jk = jac(x_star, c_star, ref, exo, *extra_val).sparse().tocsr()  # CasADi's sparse Jacobian
+        Jk = jac(x_star, _at_phase(loop, c_star, k), ref, exo, *extra_val).sparse().tocsr()  # CasADi's sparse Jacobian
         mats.append(Jk[keep][:, keep])
     n = len(keep)
 

@@ -19,6 +19,12 @@ systems:
   the equivalent control reshapes the disturbance path, so the LMI's bound does not carry
   over.
 
+Checks of channel ``estimator``, for a design with a state estimator (docs/estimator.md):
+``translation_error_dynamics`` and ``attitude_error_dynamics``, the spectral radius of the
+estimation error's transition of each steady-state Kalman filter (< 1), and ``schedule``:
+the scenario's GNSS (position and velocity) reads on the estimator's schedule (every,
+latency) and has its computation delay.
+
 Checks of channel ``loop``, on the loop that runs (:mod:`workbench.simulation.linear`: the
 simulated step, the plant's RK4 at its step, the servos and sensors of the scenario and the
 controller Function, linearised at hover by CasADi):
@@ -295,6 +301,32 @@ def _describe_loop(loop: ClosedLoop) -> str:
     return f"plant RK4 step {loop.plant_step:g} s ({loop.substeps} per sample), {a}, {s}"
 
 
+def _estimator_checks(design: Design, scenario: Scenario | None) -> list[Check]:
+    """The estimator's (docs/estimator.md): its two error dynamics converge, and its GNSS
+    schedule is the one the scenario's sensors read on (default scenario: ideal sensors)."""
+    est = design.estimator
+    if est is None:
+        return []
+    out = []
+    for name, M in est.error_dynamics().items():
+        rho = float(np.max(np.abs(np.linalg.eigvals(M))))
+        per = f"per fix (every {est.gnss_every} samples)" if name == "translation" else "per sample"
+        out.append(Check("estimator", f"{name}_error_dynamics", rho, "< 1", bool(rho < 1.0 - UNIT_CIRCLE_TOL),
+                         f"spectral radius of the estimation error's transition {per}, F (I - K H) of the steady-state "
+                         f"Kalman gain; steady-state sigma {np.round(est.steady_state_sigma()[name], 6).tolist()}"))
+    sensors = (Scenario(duration=design.sample_time) if scenario is None else scenario).sensors
+    found = [(g, c.every, c.latency) for g, c in zip(GROUPS, sensors.channels) if g in ("position", "velocity")]
+    wrong = [f"{g} every {e} latency {lat}" for g, e, lat in found if (e, lat) != (est.gnss_every, est.gnss_latency)]
+    if est.computation_delay != sensors.computation_delay:
+        wrong.append(f"computation delay {sensors.computation_delay}")
+    expected = f"GNSS every {est.gnss_every} latency {est.gnss_latency}, computation delay {est.computation_delay}"
+    out.append(Check("estimator", "schedule", float(len(wrong)), "0 mismatches", not wrong,
+                     f"the estimator expects {expected}; the scenario's sensors: "
+                     + ("as expected" if not wrong else "; ".join(wrong) + " (its fixes would be applied at the wrong "
+                        "phase or age: verify with the study of the sensors it was designed for, --study)")))
+    return out
+
+
 def _loop_checks(design: Design, scenario: Scenario | None, thresholds: MarginThresholds) -> list[Check]:
     Ts = design.sample_time
     scenario = Scenario(duration=Ts) if scenario is None else scenario
@@ -361,5 +393,6 @@ def verify(design: Design, scenario: Scenario | None = None,
     """
     Ts = design.sample_time
     checks = _channel_checks("position", design.position, Ts) + _channel_checks("yaw", design.yaw, Ts)
+    checks += _estimator_checks(design, scenario)
     checks += _loop_checks(design, scenario, _thresholds(design, thresholds))
     return Verification(design=design.name, sample_time=Ts, checks=tuple(checks))
