@@ -25,6 +25,7 @@ demo: $(STAMP)
 		-o reports/jiang2019 -o reports/jiang2019_realistic --side-by-side reports
 	$(BIN)/workbench compare designs/jiang2019/study_tuned.yaml -o reports/jiang2019_tuned
 	$(BIN)/workbench compare designs/jiang2019/study_servos_tuned.yaml -o reports/jiang2019_servos_tuned
+	$(BIN)/workbench compare designs/jiang2019/study_realistic_tuned.yaml -o reports/jiang2019_realistic_tuned
 
 # The tests that fit the 5-minute budget on 2 cores; the slow ones (marked `slow`: the 30 s
 # paper scenario per design in software in the loop, sanitizers, valgrind, ...) run in CI

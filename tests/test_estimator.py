@@ -298,3 +298,54 @@ def test_c_code_equals_the_function_along_a_run(tmp_path, estimated):
         np.testing.assert_allclose(out.state_next, fx, rtol=1e-12, atol=1e-12)
         x_c, x_f = np.asarray(out.state_next), fx
     assert x_f[estimated.controller.state_names.index("est_phase")] == 0.0  # 300 samples: phase back at 0
+
+
+# ----------------------------------------------------------------------------- the realistic world
+@pytest.mark.slow
+def test_the_tuned_design_flies_the_realistic_world_with_its_estimator():
+    """designs/jiang2019/tuned/realistic/lqr_output_ism (docs/tuning.md#results): in the
+    realistic study (servos, IMU/AHRS noise, 10 Hz GNSS 50 ms late, one sample of delay) it
+    survives with actuation ok and the windowed RMS that tune reported (0.113 m, 5 %); its
+    estimate of the position is closer to the truth than the held GNSS reading is. The same
+    numbers without the estimator, reading the raw sensors, do not fly: the estimator is what
+    makes the difference (a divergence, or a saturated cyclic)."""
+    from workbench.simulation.closed_loop import ClosedLoop
+    from workbench.simulation.metrics import compute_metrics
+    from workbench.study import load_study
+
+    study = load_study(ROOT / "designs" / "jiang2019" / "study_realistic.yaml")
+    design = load_design(ROOT / "designs" / "jiang2019" / "tuned" / "realistic" / "lqr_output_ism" /
+                         "lqr_output_ism_tuned.yaml", airframe=study.airframe)
+    sc = study.scenario
+    result = ClosedLoop.for_scenario(design, sc).run(sc)
+    m = compute_metrics(result, window_start=10.0)
+    assert not result.diverged and m.actuation == "ok", (result.divergence_reason, m.actuation_detail)
+    assert m.rms_position_error_window == pytest.approx(0.113, rel=0.05)
+    names = result.controller_state_names
+    i = names.index("ctrl_est_px") if "ctrl_est_px" in names else names.index("est_px")
+    n = result.measurement.shape[0]
+    # row k of the controller state enters sample k: its prediction x_k^- of the state at k
+    est_err = result.controller_state[1:n, i:i + 3] - result.x[1:n, 0:3]
+    raw_err = result.measurement[1:n, 0:3] - result.x[1:n, 0:3]
+    assert np.sqrt(np.mean(est_err ** 2)) < 0.5 * np.sqrt(np.mean(raw_err ** 2))
+    raw = ClosedLoop.for_scenario(dataclasses.replace(design.controller, estimator=None), sc,
+                                  airframe=design.airframe).run(sc)
+    m_raw = compute_metrics(raw, window_start=10.0)
+    assert raw.diverged or m_raw.actuation != "ok"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["lqr_output_ism", "pp_output_ism", "hinf_output_ism"])
+def test_the_tuned_realistic_designs_pass_verify_in_their_study(name, capsys):
+    """Issue 13's tuned designs in the realistic world (designs/jiang2019/tuned/realistic/):
+    each file reloads, carries the estimator, and `workbench verify --study
+    study_realistic.yaml` passes it (exit 0): Theorem 1 with C_d = 1 and its margin, the
+    estimator's error dynamics and schedule, and the periodic loop's monodromy matrix."""
+    from workbench.cli import main
+
+    path = ROOT / "designs" / "jiang2019" / "tuned" / "realistic" / name / f"{name}_tuned.yaml"
+    if not path.exists():
+        pytest.fail(f"{path} is missing: docs/tuning.md#results says it was tuned")
+    assert load_design(path).estimator is not None
+    study = ROOT / "designs" / "jiang2019" / "study_realistic.yaml"
+    assert main(["verify", str(path), "--study", str(study)]) == 0, capsys.readouterr().out[-2000:]

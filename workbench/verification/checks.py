@@ -348,7 +348,8 @@ def _loop_checks(design: Design, scenario: Scenario | None, thresholds: MarginTh
         rho = lin.spectral_radius
     eig = np.linalg.eigvals(lin.jacobian) if lin.jacobian.shape[0] <= 400 else np.array([rho])
     on_circle = np.abs(np.abs(eig) - 1.0) <= UNIT_CIRCLE_TOL
-    circle = f"; {int(np.sum(on_circle))} eigenvalue(s) on the unit circle" if np.any(on_circle) else ""
+    # a periodic loop's one-phase Jacobian says nothing about its stability: no count from it
+    circle = f"; {int(np.sum(on_circle))} eigenvalue(s) on the unit circle" if np.any(on_circle) and period == 1 else ""
     neutral = ""
     if removed:
         neutral = (f"; the states of the sign() sliding law (Eq. 23: {len(removed)}, {', '.join(removed[:3])}, ...) "
