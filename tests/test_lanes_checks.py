@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import platform
 import re
 
 import casadi as ca
@@ -184,6 +185,8 @@ _GCC_TO_CPUINFO = {"avx512f": "avx512f", "avx512vnni": "avx512_vnni", "avx512bf1
 
 def _absent_feature() -> str:
     """A ``__builtin_cpu_supports`` feature this processor lacks (/proc/cpuinfo)."""
+    if platform.machine() not in ("x86_64", "AMD64"):
+        pytest.skip("the features tried are x86-64's")
     try:
         flags = next(line for line in open("/proc/cpuinfo") if line.startswith("flags")).split()
     except (OSError, StopIteration):
@@ -223,7 +226,7 @@ def test_a_library_guarded_by_a_feature_this_processor_lacks_refuses_to_run(cach
                [_vm(step, refs, run) for run in runs])
 
 
-def test_lane_flags_are_the_documented_ones_and_the_key_is_the_build_caches():
+def test_lane_flags_are_the_documented_ones():
     """Source: lane_flags' docstring: ``-O2``, no contraction into fused multiply-adds, no
     ``errno``, then the extra flags."""
     assert lane_flags() == ("-O2", "-ffp-contract=off", "-fno-math-errno")
