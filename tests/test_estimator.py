@@ -231,10 +231,14 @@ def test_the_law_runs_on_the_estimate(estimated):
     s, z, first = ca.SX.sym("s", est.n_state), ca.SX.sym("z", 12), ca.SX.sym("first")
     xhat = np.asarray(ca.Function("c", [s, z, first], [est.correct(s, z, first)[0]])(x[n_law:], meas, 0.0)).ravel()
     assert np.max(np.abs(xhat - meas)) > 1e-3
-    u_est = np.asarray(ctrl.step(x, meas, ref)[0]).ravel()
-    u_plain = np.asarray(plain.step(x[:n_law], xhat, ref)[0]).ravel()
-    np.testing.assert_allclose(u_est, u_plain, rtol=1e-13, atol=1e-13)
-    assert np.max(np.abs(u_est - np.asarray(plain.step(x[:n_law], meas, ref)[0]).ravel())) > 1e-6
+    # the command (often at its rate limit from the hover trim) and the aux outputs (the
+    # errors, sliding variables and virtual inputs, before any limit)
+    for i in (0, 2):
+        out_est = np.asarray(ctrl.step(x, meas, ref)[i]).ravel()
+        out_plain = np.asarray(plain.step(x[:n_law], xhat, ref)[i]).ravel()
+        np.testing.assert_allclose(out_est, out_plain, rtol=1e-13, atol=1e-13)
+    aux_raw = np.asarray(plain.step(x[:n_law], meas, ref)[2]).ravel()
+    assert np.max(np.abs(out_est - aux_raw)) > 1e-6
 
 
 def test_the_design_file_section_and_its_errors(tmp_path, estimated, capsys):
@@ -349,3 +353,28 @@ def test_the_tuned_realistic_designs_pass_verify_in_their_study(name, capsys):
     assert load_design(path).estimator is not None
     study = ROOT / "designs" / "jiang2019" / "study_realistic.yaml"
     assert main(["verify", str(path), "--study", str(study)]) == 0, capsys.readouterr().out[-2000:]
+
+
+def test_the_periodic_loop_is_judged_at_the_estimator_s_phase(estimated, monkeypatch):
+    """verify's monodromy matrix (workbench/simulation/linear.py) multiplies one Jacobian per
+    sample of the period, each at that sample's receiver phase: with fixes every 4 samples,
+    2 late (sensors and estimator alike), the loop is stable. Taken all at the fixed point's
+    own phase (1, after one sample: never the phase of a correction), the filter would never
+    correct and the monodromy matrix would have the predictor's double integrators: a
+    spectral radius of at least 1."""
+    import workbench.simulation.linear as linear
+    from workbench.simulation.closed_loop import ClosedLoop
+    from workbench.simulation.scenario import Scenario
+    from workbench.simulation.sensors import SensorChannel, SensorModel
+
+    est = dataclasses.replace(estimated.estimator, gnss_every=4, gnss_latency=2)
+    ctrl = dataclasses.replace(estimated.controller, estimator=est)
+    gnss = SensorChannel(every=4, latency=2)
+    sc = Scenario(duration=TS, sensors=SensorModel(position=gnss, velocity=gnss, computation_delay=1))
+    loop = ClosedLoop.for_scenario(ctrl, sc, airframe=estimated.airframe)
+    lin, _ = linear.linearize_loop(loop).without(ctrl.discontinuous_state_names)
+    assert linear.read_period(loop) == 4
+    rho = linear.periodic_spectral_radius(loop, lin)
+    assert rho < 1 - 1e-9
+    monkeypatch.setattr(linear, "_at_phase", lambda loop, c, k: c)
+    assert linear.periodic_spectral_radius(loop, lin) >= 1 - 1e-12
