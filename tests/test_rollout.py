@@ -287,3 +287,25 @@ def test_a_run_stops_after_the_chunk_of_its_first_nonzero_health(tmp_path):
     loop = _python_loop(step, x0, c0, refs, winds, stop_output=5)
     np.testing.assert_array_equal(loop[0][:, 0], np.r_[closed[:4], np.zeros(6)])
     np.testing.assert_array_equal(_python_loop(step, x0, c0, refs, winds)[0][:, 0], closed)
+
+
+def test_a_step_that_fails_stops_the_rollout_with_its_error_code(tmp_path):
+    """A step whose evaluation returns a nonzero code (a compiled C step can: CasADi's
+    external API returns an int): the C loop of `rollout_source` returns that code at once,
+    and `_chunked` raises SimulationError naming it, rather than reading the chunk's outputs
+    as a result. The toy's step is made to fail from its sample counter c = 5 on (the second
+    chunk of 4)."""
+    step = _step(False)
+    M = 4
+    name = "toy_fails"
+    src = rollout_source(step, M, name, "winds", [])
+    call = f"flag = {name}_step(a, r, iw, w, 0);"
+    assert src.count(call) == 1
+    src = src.replace(call, call + " if (c[0] >= 5.0) flag = 3;")
+    fn = compile_source(name, src, cache_dir=tmp_path).function
+    x0, c0 = np.zeros(2), np.zeros(1)
+    refs, winds = np.ones((12, len(REFERENCE))), np.ones((12, len(WIND)))
+    with pytest.raises(SimulationError, match="returned error code 3"):
+        _chunked(fn, M, x0, c0, refs, winds)
+    X, C, _ = _chunked(fn, M, x0, c0, refs[:4], winds[:4])  # the first chunk alone: c = 1 .. 4
+    np.testing.assert_array_equal(C.ravel(), [1, 2, 3, 4])
