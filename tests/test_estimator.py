@@ -376,5 +376,34 @@ def test_the_periodic_loop_is_judged_at_the_estimator_s_phase(estimated, monkeyp
     assert linear.read_period(loop) == 4
     rho = linear.periodic_spectral_radius(loop, lin)
     assert rho < 1 - 1e-9
+    # the loop broken at the plant input at each phase, closed again in numpy: the same
+    # monodromy (a consistency check of two Jacobian paths, not an independent oracle)
+    phases = linear.phase_matrices(loop, lin)
+    assert len(phases) == 4 and linear.perturbed_spectral_radius(phases) == pytest.approx(rho, rel=1e-9)
     monkeypatch.setattr(linear, "_at_phase", lambda loop, c, k: c)
     assert linear.periodic_spectral_radius(loop, lin) >= 1 - 1e-12
+
+
+def test_the_perturbed_periodic_loop_against_hand_worked_cases():
+    """`perturbed_spectral_radius` (the time-domain margins of a periodic loop, verify's
+    ``periodic_gain_margin`` and ``periodic_delay_margin``) on scalar loops worked by hand:
+    two phases z+ = a_k z + b_k g u, u = c z give rho = |(a_0 + g b_0 c)(a_1 + g b_1 c)|^(1/2);
+    one phase with d samples of delay, z+ = a z + b g u_{k-d}, has the characteristic
+    polynomial lambda^(d+1) - a lambda^d - b g c."""
+    from workbench.simulation.linear import perturbed_spectral_radius
+
+    one = np.ones((1, 1))
+    phases = [(0.5 * one, 0.3 * one, one, 0 * one), (0.9 * one, -0.2 * one, one, 0 * one)]
+    for g in (1.0, 2.0, 0.5, 4.0):
+        expected = abs((0.5 + 0.3 * g) * (0.9 - 0.2 * g)) ** 0.5
+        assert perturbed_spectral_radius(phases, [g]) == pytest.approx(expected, rel=1e-12)
+    a, b, c = 0.95, -0.1, 1.0
+    single = [(a * one, b * one, c * one, 0 * one)]
+    for d in (0, 1, 2, 5):
+        for g in (1.0, 3.0):
+            poly = [1.0, -a - b * g * c] if d == 0 else np.concatenate([[1.0, -a], np.zeros(d - 1), [-b * g * c]])
+            roots = np.roots(poly)
+            assert perturbed_spectral_radius(single, [g], delay=d) == pytest.approx(max(abs(roots)), rel=1e-9)
+    # a feedthrough D: a = g (c z + D a) -> a = g c z / (1 - g D)
+    feed = [(a * one, b * one, c * one, 0.25 * one)]
+    assert perturbed_spectral_radius(feed, [2.0]) == pytest.approx(abs(a + b * 2.0 * c / (1 - 2.0 * 0.25)), rel=1e-12)

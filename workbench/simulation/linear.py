@@ -55,7 +55,8 @@ import scipy.sparse.linalg as spla
 from ..model.linearization import REF_SIZE
 from .references import hover
 
-__all__ = ["LoopLinearization", "hover_fixed_point", "linearize_loop", "periodic_spectral_radius", "read_period"]
+__all__ = ["LoopLinearization", "hover_fixed_point", "linearize_loop", "periodic_spectral_radius", "perturbed_spectral_radius",
+           "phase_matrices", "read_period"]
 
 #: Above this many states the spectral radius is found by ARPACK (scipy.sparse.linalg.eigs)
 #: on the sparse Jacobian instead of a dense eigendecomposition.
@@ -193,6 +194,81 @@ def periodic_spectral_radius(loop, lin: LoopLinearization, psi: float = 0.0) -> 
     op = spla.LinearOperator((n, n), matvec=monodromy, dtype=float)
     vals = spla.eigs(op, k=min(6, n - 2), which="LM", return_eigenvectors=False, tol=1e-10)
     return float(np.max(np.abs(vals)) ** (1.0 / P))
+
+
+def phase_matrices(loop, lin: LoopLinearization, psi: float = 0.0) -> list[tuple]:
+    """The loop broken at the plant input at each sample of its period: ``(A_k, B_k, C_k,
+    D_k)`` for ``k = 0 .. P-1`` (scipy sparse, on the states of ``lin``), each at the hover
+    fixed point with the sensors' read flags and the estimator's phase of sample ``k``, as
+    :func:`periodic_spectral_radius` takes its Jacobians; with the loop closed by ``a = u``
+    their product is its monodromy matrix."""
+    names = _state_names(loop)
+    keep = [names.index(n) for n in lin.state_names]
+    x_star, c_star = hover_fixed_point(loop, psi)
+    f = _broken_function(loop)
+    extra_val = [loop.plant_parameters] if loop.parametric else []
+    a_star = None
+    out = []
+    for k in range(read_period(loop)):
+        ref, exo = _hover_inputs(loop, psi, phase=k)
+        ck = _at_phase(loop, c_star, k)
+        if a_star is None:
+            a_star = np.asarray(f(x_star, ck, ref, exo, np.zeros(f.size1_in(4)), *extra_val)[4]).ravel()
+        A, B, C, D = (m.sparse().tocsr() for m in f(x_star, ck, ref, exo, a_star, *extra_val)[:4])
+        out.append((A[keep][:, keep], B[keep], C[:, keep], D.toarray()))
+    return out
+
+
+def perturbed_spectral_radius(phases, gains=None, delay: int = 0) -> float:
+    """rho(monodromy)^(1/P) of the periodic loop ``phases`` (:func:`phase_matrices`) closed
+    by ``a_k = G u_{k - delay}``: ``G = diag(gains)`` (default 1) multiplies the commands
+    at the plant input, ``delay`` whole samples are added to all of them (a delay line of
+    4 ``delay`` states). ``gains`` 1 and ``delay`` 0 is the loop that runs."""
+    A0, B0, _, _ = phases[0]
+    n, m = B0.shape
+    G = np.ones(m) if gains is None else np.asarray(gains, dtype=float)
+    d = int(delay)
+    P = len(phases)
+
+    def step(v, k):
+        A, B, C, D = phases[k]
+        z, line = v[:n], v[n:].reshape(d, m) if d else None
+        if d:
+            a = G * line[-1]
+            u = C @ z + D @ a
+            return np.concatenate([A @ z + B @ a, u, line[:-1].ravel()])
+        # a = G (C z + D a)  ->  (I - G D) a = G C z
+        a = np.linalg.solve(np.eye(m) - G[:, None] * D, G * (C @ z))
+        return A @ z + B @ a
+
+    def monodromy(v):
+        for k in range(P):
+            v = step(v, k)
+        return v
+
+    size = n + d * m
+    if size < 20:  # ARPACK needs k < size - 1: small loops (tests, toys) dense
+        M = np.column_stack([monodromy(e) for e in np.eye(size)])
+        return float(np.max(np.abs(np.linalg.eigvals(M))) ** (1.0 / P))
+    op = spla.LinearOperator((size, size), matvec=monodromy, dtype=float)
+    vals = spla.eigs(op, k=min(6, size - 2), which="LM", return_eigenvectors=False, tol=1e-10)
+    return float(np.max(np.abs(vals)) ** (1.0 / P))
+
+
+def _broken_function(loop) -> ca.Function:
+    """(x, c, ref, exo, a) -> (dz+/dz, dz+/da, du/dz, du/da, u) of the loop broken at the plant
+    input (:attr:`ClosedLoop.analysis_step`, sparse Jacobians by CasADi)."""
+    broken = loop.analysis_step.expand()
+    x = ca.SX.sym("x", loop.layout.n_total)
+    c = ca.SX.sym("c", loop.controller.n_state)
+    r = ca.SX.sym("ref", REF_SIZE)
+    w = ca.SX.sym("exo", loop.n_exo)
+    extra = [ca.SX.sym("plant", loop.plant_parameters.size)] if loop.parametric else []
+    a = ca.SX.sym("applied", broken.size1_in(4))
+    bo = broken(x, c, r, w, a, *extra)
+    z, zn = ca.vertcat(x, c), ca.vertcat(bo[0], bo[1])
+    return ca.Function("loop_broken_phase", [x, c, r, w, a, *extra], [
+        ca.jacobian(zn, z), ca.jacobian(zn, a), ca.jacobian(bo[2], z), ca.jacobian(bo[2], a), bo[2]])
 
 
 def _state_names(loop) -> tuple[str, ...]:

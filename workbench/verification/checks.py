@@ -38,6 +38,14 @@ controller Function, linearised at hover by CasADi):
   are read every n > 1 samples is periodic and is judged by its monodromy matrix
   (:func:`workbench.simulation.linear.periodic_spectral_radius`). A derivative that is not
   finite at hover fails the check and says so;
+* for a periodic loop (a sensor or the estimator every n > 1 samples) the LTI margins do not
+  apply; its margins are checked in the time domain, on the monodromy matrix of the loop
+  broken at the plant input at each sample of the period
+  (:func:`workbench.simulation.linear.perturbed_spectral_radius`): ``periodic_gain_margin``
+  per input and ``all``, the spectral radius with the gain multiplied by the gain margin's
+  factor and by its inverse (the worse of the two, < 1), and ``periodic_delay_margin``, with
+  the delay margin's samples (rounded up) added at every input (< 1). Phase and disk margins
+  are not defined for it (one ``margins`` info check says so);
 * at the plant input (the loop broken there, :class:`~workbench.verification.margins.BrokenLoop`),
   only when ``sampled_stability`` passes (otherwise one ``margins`` info check says why):
   ``disk_margin`` per input and ``all`` (simultaneous), ``gain_margin`` and
@@ -70,7 +78,7 @@ from ..design.synthesis import hinf_norm
 from ..errors import ConfigError
 from ..notebook import html_table
 from ..simulation.closed_loop import ClosedLoop
-from ..simulation.linear import linearize_loop, periodic_spectral_radius, read_period
+from ..simulation.linear import linearize_loop, periodic_spectral_radius, perturbed_spectral_radius, phase_matrices, read_period
 from ..simulation.scenario import Scenario
 from ..simulation.sensors import GROUPS
 from .margins import BrokenLoop, MarginThresholds, frequency_grid, margin_checks, thresholds_from_mapping
@@ -327,6 +335,36 @@ def _estimator_checks(design: Design, scenario: Scenario | None) -> list[Check]:
     return out
 
 
+def _periodic_margin_checks(loop: ClosedLoop, lin, thresholds: MarginThresholds, period: int) -> list[Check]:
+    """A periodic loop's margins in the time domain (module docstring): stability of the
+    monodromy matrix with each input's gain, and all inputs' gains at once, multiplied by
+    the gain margin's factor both ways, and with the delay margin's samples added."""
+    phases = phase_matrices(loop, lin)
+    factor = 10.0 ** (thresholds.gain_margin_db / 20.0)
+    names = ("col", "lon", "lat", "ped")
+    out = []
+    how = (f"rho(monodromy)^(1/{period}) of the periodic loop with the gain at the plant input multiplied by "
+           f"{factor:.4g} and by 1/{factor:.4g} ({thresholds.gain_margin_db:g} dB both ways; the worse is the value)")
+    for i, name in enumerate([*names, "all"]):
+        rhos = []
+        for g in (factor, 1.0 / factor):
+            G = np.full(len(names), g) if name == "all" else np.where(np.arange(len(names)) == i, g, 1.0)
+            rhos.append(perturbed_spectral_radius(phases, G))
+        worst = max(rhos)
+        which = "all inputs at once" if name == "all" else f"input {name} alone"
+        out.append(Check("loop", f"periodic_gain_margin[{name}]", worst, "< 1", bool(worst < 1.0 - UNIT_CIRCLE_TOL),
+                         f"{how}, {which}: {rhos[0]:.9g} (x{factor:.4g}), {rhos[1]:.9g} (x1/{factor:.4g})"))
+    d = int(math.ceil(thresholds.delay_margin_samples))
+    rho_d = perturbed_spectral_radius(phases, delay=d)
+    out.append(Check("loop", "periodic_delay_margin", rho_d, "< 1", bool(rho_d < 1.0 - UNIT_CIRCLE_TOL),
+                     f"rho(monodromy)^(1/{period}) of the periodic loop with {d} more samples of delay at every input "
+                     f"(the delay margin's {thresholds.delay_margin_samples:g} samples, rounded up)"))
+    out.append(Check("loop", "margins", math.nan, "(phase and disk: not defined)", None,
+                     f"the loop is periodic (sensors or estimator every {period} samples): the LTI phase and disk "
+                     "margins do not apply to it; its gain and delay margins are checked in the time domain above"))
+    return out
+
+
 def _loop_checks(design: Design, scenario: Scenario | None, thresholds: MarginThresholds) -> list[Check]:
     Ts = design.sample_time
     scenario = Scenario(duration=Ts) if scenario is None else scenario
@@ -365,10 +403,7 @@ def _loop_checks(design: Design, scenario: Scenario | None, thresholds: MarginTh
                          f"asymptotically stable (spectral radius {rho:.6g}), and margins of such a loop mean nothing"))
         return out
     if period > 1:
-        out.append(Check("loop", "margins", math.nan, "(not computed)", None,
-                         f"the margins at the plant input are not computed: the loop is periodic (sensors read "
-                         f"every {period} samples), and the LTI margins do not apply to it"))
-        return out
+        return out + _periodic_margin_checks(loop, lin, thresholds, period)
     broken = BrokenLoop(lin.A, lin.B, lin.C, lin.D, lin.sample_time)
     omega = frequency_grid(Ts, MARGIN_GRID_PER_DECADE)
     for d in margin_checks(broken, thresholds, omega=omega):
