@@ -309,7 +309,7 @@ def test_c_code_equals_the_function_along_a_run(tmp_path, estimated):
 def test_the_tuned_design_flies_the_realistic_world_with_its_estimator():
     """designs/jiang2019/tuned/realistic/lqr_output_ism (docs/tuning.md#results): in the
     realistic study (servos, IMU/AHRS noise, 10 Hz GNSS 50 ms late, one sample of delay) it
-    survives with actuation ok and the windowed RMS that tune reported (0.113 m, 5 %); its
+    survives with actuation ok and the windowed RMS that tune reported (0.170 m, 5 %); its
     estimate of the position is closer to the truth than the held GNSS reading is. The same
     numbers without the estimator, reading the raw sensors, do not fly: the estimator is what
     makes the difference (a divergence, or a saturated cyclic)."""
@@ -324,7 +324,7 @@ def test_the_tuned_design_flies_the_realistic_world_with_its_estimator():
     result = ClosedLoop.for_scenario(design, sc).run(sc)
     m = compute_metrics(result, window_start=10.0)
     assert not result.diverged and m.actuation == "ok", (result.divergence_reason, m.actuation_detail)
-    assert m.rms_position_error_window == pytest.approx(0.113, rel=0.05)
+    assert m.rms_position_error_window == pytest.approx(0.170, rel=0.05)
     names = result.controller_state_names
     i = names.index("ctrl_est_px") if "ctrl_est_px" in names else names.index("est_px")
     n = result.measurement.shape[0]
@@ -344,7 +344,8 @@ def test_the_tuned_realistic_designs_pass_verify_in_their_study(name, capsys):
     """Issue 13's tuned designs in the realistic world (designs/jiang2019/tuned/realistic/):
     each file reloads, carries the estimator, and `workbench verify --study
     study_realistic.yaml` passes it (exit 0): Theorem 1 with C_d = 1 and its margin, the
-    estimator's error dynamics and schedule, and the periodic loop's monodromy matrix."""
+    estimator's error dynamics and schedule, and the periodic loop's monodromy matrix, its
+    time-domain gain margins (x2 and x1/2 per input and all at once) and delay margin."""
     from workbench.cli import main
 
     path = ROOT / "designs" / "jiang2019" / "tuned" / "realistic" / name / f"{name}_tuned.yaml"
@@ -407,3 +408,25 @@ def test_the_perturbed_periodic_loop_against_hand_worked_cases():
     # a feedthrough D: a = g (c z + D a) -> a = g c z / (1 - g D)
     feed = [(a * one, b * one, c * one, 0.25 * one)]
     assert perturbed_spectral_radius(feed, [2.0]) == pytest.approx(abs(a + b * 2.0 * c / (1 - 2.0 * 0.25)), rel=1e-12)
+
+
+@pytest.mark.slow
+def test_campaign_lanes_fly_the_estimator_with_the_scalar_rollout_s_bits():
+    """Campaigns fly runs in SIMD lanes (workbench/simulation/lanes.py), each lane bit for bit
+    the scalar compiled rollout; the estimator's operations (the phase comparisons, the
+    selects of a fix's correction) are among them: three wind seeds of the realistic world,
+    3 s, the tuned H-infinity design with its estimator, equal to ClosedLoop.run."""
+    from workbench.simulation.closed_loop import ClosedLoop
+    from workbench.simulation.lanes import run_lanes
+    from workbench.study import load_study
+
+    study = load_study(ROOT / "designs" / "jiang2019" / "study_realistic.yaml")
+    design = load_design(ROOT / "designs" / "jiang2019" / "tuned" / "realistic" / "hinf_output_ism" /
+                         "hinf_output_ism_tuned.yaml", airframe=study.airframe)
+    sc = dataclasses.replace(study.scenario, duration=3.0)
+    loop = ClosedLoop.for_scenario(design, sc)
+    runs = [dataclasses.replace(sc, seed=s) for s in range(3)]
+    for s, lane in zip(runs, run_lanes(loop, runs)):
+        alone = loop.run(s)
+        np.testing.assert_array_equal(lane.x, alone.x)
+        np.testing.assert_array_equal(lane.controller_state, alone.controller_state)

@@ -8,7 +8,7 @@
 # Before (the design's gains): J inf, e_P 0.4744 m, e_psi 0.3913 rad, usage 1.223 (infeasible at admissibility)
 # After (these gains):         J 0.1647, e_P 0.1532 m, e_psi 0.01051 rad, usage 0.9498 (feasible)
 # Gains: position.alpha[0] = 1.20734, position.alpha[1] = 4.32121, position.alpha[2] = 9.09886, position.beta[0] = 0.49811, position.beta[1] = 0.0229465, position.beta[2] = 0.159883, yaw.alpha[0] = 0.219429, yaw.beta[0] = 0.0345303
-# workbench verify in the study's scenario: PASS (13 of 15 checks pass)
+# workbench verify in the study's scenario: PASS (19 of 21 checks pass)
 name: hinf_output_ism_estimated_tuned
 description: H-infinity (gamma = 91.124) + output ISM, alpha = beta = 2; state estimator
   (GNSS 10 Hz, 50 ms late; AHRS and gyro at 1 kHz); sliding-law gains tuned by workbench
