@@ -11,7 +11,8 @@ reference ``ref``  18    P_d and its first four derivatives (5 x 3, row major), 
                          psi_d', psi_d''
 command ``u_c``    4     col, lon, lat, ped
 wind               2     d_wind along the body x_b, y_b axes (Eq. 37)
-controller state   n_c   T_m, T_m', started, then the position and yaw laws' own states
+controller state   n_c   T_m, T_m', started, then the position and yaw laws' own states,
+                         the previous command (rate limits) and the estimator's ``est_*``
                          (:attr:`workbench.design.Controller.state_names`)
 aux                n_aux e_P (12), e_psi (2), s_P, s_psi (one per sliding variable), u_P (3),
                          u_psi (:attr:`workbench.design.Controller.aux_names`)

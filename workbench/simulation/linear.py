@@ -212,7 +212,7 @@ def phase_matrices(loop, lin: LoopLinearization, psi: float = 0.0) -> list[tuple
     for k in range(read_period(loop)):
         ref, exo = _hover_inputs(loop, psi, phase=k)
         ck = _at_phase(loop, c_star, k)
-        if a_star is None:
+        if a_star is None:  # the command at the fixed point, as in linearize_loop
             a_star = np.asarray(f(x_star, ck, ref, exo, np.zeros(f.size1_in(4)), *extra_val)[4]).ravel()
         A, B, C, D = (m.sparse().tocsr() for m in f(x_star, ck, ref, exo, a_star, *extra_val)[:4])
         out.append((A[keep][:, keep], B[keep], C[:, keep], D.toarray()))
@@ -257,7 +257,18 @@ def perturbed_spectral_radius(phases, gains=None, delay: int = 0) -> float:
 
 def _broken_function(loop) -> ca.Function:
     """(x, c, ref, exo, a) -> (dz+/dz, dz+/da, du/dz, du/da, u) of the loop broken at the plant
-    input (:attr:`ClosedLoop.analysis_step`, sparse Jacobians by CasADi)."""
+    input (:attr:`ClosedLoop.analysis_step`, sparse Jacobians by CasADi); derived once per
+    loop (kept in its builds: verify asks for it twice on a periodic loop)."""
+    builds = getattr(loop, "_built", None)
+    if builds is not None and "broken jacobians" in builds:
+        return builds["broken jacobians"]
+    f = _derive_broken_function(loop)
+    if builds is not None:
+        builds["broken jacobians"] = f
+    return f
+
+
+def _derive_broken_function(loop) -> ca.Function:
     broken = loop.analysis_step.expand()
     x = ca.SX.sym("x", loop.layout.n_total)
     c = ca.SX.sym("c", loop.controller.n_state)
@@ -314,27 +325,13 @@ def linearize_loop(loop, psi: float = 0.0) -> LoopLinearization:
     """
     x_star, c_star = hover_fixed_point(loop, psi)
     ref, exo = _hover_inputs(loop, psi)
-    nz, nc = x_star.size, c_star.size
     extra_val = [loop.plant_parameters] if loop.parametric else []
-
     J = np.asarray(_jacobian_function(loop)(x_star, c_star, ref, exo, *extra_val))
-    x = ca.SX.sym("x", nz)
-    c = ca.SX.sym("c", nc)
-    r = ca.SX.sym("ref", REF_SIZE)
-    w = ca.SX.sym("exo", loop.n_exo)
-    extra = [ca.SX.sym("plant", v.size) for v in extra_val]
-    z = ca.vertcat(x, c)
-
-    broken = loop.analysis_step.expand()
-    a = ca.SX.sym("applied", broken.size1_in(4))
-    bo = broken(x, c, r, w, a, *extra)
-    zb_next = ca.vertcat(bo[0], bo[1])
-    lin = ca.Function("loop_broken_jacobians", [x, c, r, w, a, *extra], [
-        ca.jacobian(zb_next, z), ca.jacobian(zb_next, a), ca.jacobian(bo[2], z), ca.jacobian(bo[2], a), bo[2],
-    ])
+    broken = _broken_function(loop)
     # the command the loop applies at the fixed point is the operating point of a
-    a_star = np.asarray(ca.Function("cmd", [x, c, r, w, a, *extra], [bo[2]])(x_star, c_star, ref, exo, np.zeros(a.numel()), *extra_val)).ravel()
-    A, B, C, D, _ = (np.asarray(m) for m in lin(x_star, c_star, ref, exo, a_star, *extra_val))
+    # (the command does not depend on ``a``: any value gives it)
+    a_star = np.asarray(broken(x_star, c_star, ref, exo, np.zeros(broken.size1_in(4)), *extra_val)[4]).ravel()
+    A, B, C, D, _ = (np.asarray(m) for m in broken(x_star, c_star, ref, exo, a_star, *extra_val))
     names = _state_names(loop)
     return LoopLinearization(
         jacobian=J, A=A, B=B, C=C, D=D, state_names=names, sample_time=loop.sample_time,

@@ -238,10 +238,12 @@ def _shortfall(check) -> float:
 def verify_violations(checks) -> dict[str, float]:
     """The violations of verify's ``checks`` (step 3 of the module docstring): the shortfall
     of each failed check, and :data:`MARGINS_UNKNOWN` when the margins were not computed
-    because the sampled loop is not stable. A loop whose sensors read slower than the
-    controller runs is periodic: verify judges it by its monodromy matrix and does not
-    compute the LTI margins for it ("info", not a failure); with ``sampled_stability``
-    passed that is no violation, as verify's own verdict says."""
+    because the sampled loop is not stable. A loop whose sensors (or estimator) read slower
+    than the controller runs is periodic: verify judges it by its monodromy matrix, checks
+    its gain and delay margins in the time domain (``periodic_*``: failed ones are
+    violations like any other) and states its phase and disk margins as not defined
+    ("info", not a failure); with ``sampled_stability`` passed that is no violation, as
+    verify's own verdict says."""
     checks = list(checks)
     failed = {f"verify {c.channel}/{c.name}": _shortfall(c) for c in checks if c.passed is False}
     stable = any(c.name == "sampled_stability" and c.passed is True for c in checks)
