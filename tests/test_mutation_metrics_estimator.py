@@ -13,10 +13,15 @@ from __future__ import annotations
 import math
 from types import SimpleNamespace
 
+import casadi as ca
 import numpy as np
 import pytest
+import yaml
 
+from tests.conftest import ROOT
 from workbench import signals as sig
+from workbench.design.estimator import NavigationFilter
+from workbench.errors import DesignError
 from workbench.simulation.metrics import actuation_indices, compute_metrics
 
 
@@ -78,13 +83,6 @@ def test_amplitude_limits_in_another_layout_of_four_set_the_same_range(layout):
 
 
 # ----------------------------------------------------------------------------- estimator
-import casadi as ca  # noqa: E402
-import yaml  # noqa: E402
-
-from tests.conftest import ROOT  # noqa: E402
-from workbench.design.estimator import NavigationFilter  # noqa: E402
-from workbench.errors import DesignError  # noqa: E402
-
 BASE = dict(sample_time=0.01, gnss_every=4, gnss_latency=1, position_sigma=0.02, velocity_sigma=0.05,
             acceleration_noise=0.5, disturbance_drift=2.0, attitude_sigma=0.0087, rate_sigma=0.0055,
             angular_acceleration_noise=5.0, computation_delay=1)
