@@ -430,3 +430,24 @@ def test_campaign_lanes_fly_the_estimator_with_the_scalar_rollout_s_bits():
         alone = loop.run(s)
         np.testing.assert_array_equal(lane.x, alone.x)
         np.testing.assert_array_equal(lane.controller_state, alone.controller_state)
+
+
+def test_a_heading_read_modulo_two_pi_crosses_pi_without_a_swing(model):
+    """An AHRS reports psi modulo 2 pi. A yaw at 1 rad/s through +pi: the reading jumps from
+    +pi to -pi, and the estimate's heading (compared modulo 2 pi, as the law's heading error,
+    Sec. 2.1 in model/linearization.py) stays within 1e-3 rad of the truth. Found by the
+    mutation run V (docs/mutation.md): without the wrapped innovation the filter swung the
+    long way round, 2.75 rad off 10 samples after the wrap."""
+    est = _filter()
+    u = _hover_command(model)
+    af = model.airframe
+    n = 200
+    t = np.arange(n) * TS
+    psi_true = np.pi - 0.05 + 1.0 * t  # crosses pi at t = 0.05 s
+    seen = np.zeros((n, 12))
+    seen[:, 8] = np.angle(np.exp(1j * psi_true))  # wrapped to (-pi, pi]
+    seen[:, 11] = 1.0  # the yaw rate, constant
+    xhat = _run(_function(est, model), est, seen, np.full(n, af.mass * af.gravity), u)
+    err = np.angle(np.exp(1j * (xhat[:, 8] - psi_true)))
+    assert np.any(np.diff(seen[:, 8]) < -6)  # the reading did wrap
+    assert np.max(np.abs(err)) < 1e-3, np.max(np.abs(err))

@@ -26,6 +26,7 @@ every`` is the receiver's phase)::
     snapshot_k = x_k^-  if c_k == 0,  else snapshot_{k-1}      (the prediction at the fix's time)
     x_k^+ = x_k^- + Phi(latency Ts) K (z_k - H snapshot_k)   if c_k == latency   (translation)
     x_k^+ = x_k^- + K_att (z_k - x_k^-)                                          (attitude)
+                     (the heading's innovation wrapped to (-pi, pi]: psi is read modulo 2 pi)
     the law runs on x_k^+;   x_{k+1}^- = the model's prediction from x_k^+
 
 The latency is compensated exactly (Larsen et al. 1998, "Incorporation of time delayed
@@ -240,7 +241,13 @@ class NavigationFilter:
         innovation = ca.vertcat(meas[P], meas[V]) - snapshot[0:6]
         posterior = prior + ca.if_else(c == self.gnss_latency, ca.mtimes(gain, innovation), ca.DM.zeros(9))
         Ka = ca.DM(np.kron(self.attitude_gain, np.eye(3)))  # 6 x 6 on [dTheta(3), domega(3)]
-        att_post = att_prior + ca.mtimes(Ka, ca.vertcat(meas[THETA], meas[OMEGA]) - att_prior)
+        att_innovation = ca.vertcat(meas[THETA], meas[OMEGA]) - att_prior
+        # the heading's innovation wrapped to (-pi, pi], as the law's heading error
+        # (linearization.py): an AHRS reports psi modulo 2 pi, and a reading that wraps from
+        # +pi to -pi is a small step, not -2 pi
+        dpsi = att_innovation[2]
+        att_innovation = ca.vertcat(att_innovation[0:2], ca.atan2(ca.sin(dpsi), ca.cos(dpsi)), att_innovation[3:6])
+        att_post = att_prior + ca.mtimes(Ka, att_innovation)
         estimate = ca.vertcat(posterior[0:6], att_post)
         parts = {"posterior": posterior, "snapshot": snapshot, "attitude": att_post, "phase": c,
                  "u_prev": state[25:29] if self.computation_delay else None}
