@@ -273,7 +273,9 @@ class TestMovedCampaign:
 class TestInterrupt:
     @pytest.mark.slow
     def test_sigint_keeps_rows_exits_130_on_one_line_and_resumes(self, study, cache, tmp_path):
-        n = 12
+        # enough samples that the run is still going when the signal lands: with 12, a fresh
+        # machine once finished them all between the poll that saw two rows and the signal
+        n = 60
         whole = run_campaign(study, n, tmp_path / "whole", seed=SEED, workers=1, cache_dir=cache)
         out = tmp_path / "mc"
         env = dict(os.environ, WORKBENCH_CACHE=str(cache))
