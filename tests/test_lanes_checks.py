@@ -437,6 +437,19 @@ def test_wrong_runs_are_refused_by_whole_messages(parametric, scenario, cache):
     with pytest.raises(SimulationError, match=_whole("run_lanes: every run must fly the same reference over the "
                                                      "same horizon")):
         run_lanes(parametric, [scenario, elsewhere], cache_dir=cache)
+    # the other reference in the second group of lanes only: refused too, as the docstring
+    # says (each group flew its own reference before, correctly but against the docstring)
+    width = loop_lanes(parametric, cache_dir=cache).lanes
+    with pytest.raises(SimulationError, match=_whole("run_lanes: every run must fly the same reference over the "
+                                                     "same horizon")):
+        run_lanes(parametric, [scenario] * width + [elsewhere], cache_dir=cache)
+
+
+def test_no_scenarios_are_no_runs_and_build_nothing(parametric, tmp_path):
+    """run_lanes of zero scenarios returns no result and builds no lane library (its cache
+    directory stays empty)."""
+    assert run_lanes(parametric, [], cache_dir=tmp_path) == []
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_lanes_are_built_per_cache_directory_in_that_directory(jiang_airframe, scenario, tmp_path, monkeypatch,

@@ -485,6 +485,8 @@ def run_lanes(
         raise SimulationError(f"run_lanes: {n} scenarios, {len(plants)} plants, {len(gains)} gains, {len(loops)} loops")
     if any(lp._built is not loop._built for lp in loops):
         raise SimulationError("run_lanes: every loop must be ``loop`` or a copy of it that shares its builds")
+    if n == 0:
+        return []
     t_build = time.perf_counter()
     lanes = loop_lanes(loop, cache_dir=cache_dir)
     build = time.perf_counter() - t_build
@@ -493,8 +495,10 @@ def run_lanes(
         group = range(start, min(n, start + lanes.lanes))
         t_prep = time.perf_counter()
         inputs = [loops[j]._inputs(scenarios[j], plants[j], gains[j]) for j in group]
-        refs = inputs[0][3]
-        if any(inp[1] != inputs[0][1] or not np.array_equal(inp[3], refs) for inp in inputs[1:]):
+        if start == 0:
+            first = inputs[0]  # every group flies the first run's reference and horizon
+        refs = first[3]
+        if any(inp[1] != first[1] or not np.array_equal(inp[3], refs) for inp in inputs):
             raise SimulationError("run_lanes: every run must fly the same reference over the same horizon")
         prepare = (time.perf_counter() - t_prep) / len(group)
         N = inputs[0][1]
