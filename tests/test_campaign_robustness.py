@@ -113,6 +113,31 @@ class TestInfrastructureFailures:
         loops["pp"] = Broken(CodegenError("C compiler 'gcc' not found on PATH"))
         assert is_failed(run_rows(st, loops, SEED, [1], ["pp"], str(cache))[0])
 
+    def test_a_ctrl_c_inside_a_c_call_interrupts_the_campaign(self, study, cache):
+        """run_rows: a Ctrl-C that lands inside a C extension's call reaches Python as a
+        SystemError whose cause is the KeyboardInterrupt (seen with CasADi's DM.__array__ in
+        the Ctrl-C test below, run from a shell whose SIGINT reached the child): that is the
+        user's interrupt, and it is raised, not written as a failed row. Any other error
+        chained to an exception that is no interrupt stays a failed row."""
+        st = load_study(study)
+        loops = build_loops(st)
+
+        class Interrupted:
+            def __init__(self, cause):
+                self.cause = cause
+
+            def run(self, *a, **k):
+                try:
+                    raise self.cause
+                except BaseException as inner:
+                    raise SystemError("<function DM.__array__> returned a result with an exception set") from inner
+
+        loops["pp"] = Interrupted(KeyboardInterrupt())
+        with pytest.raises(KeyboardInterrupt):
+            run_rows(st, loops, SEED, [1], ["pp"], str(cache))
+        loops["pp"] = Interrupted(ValueError("not an interrupt"))
+        assert is_failed(run_rows(st, loops, SEED, [1], ["pp"], str(cache))[0])
+
     def test_no_statistic_reads_a_failed_row(self, reference):
         """summarise: failed rows count neither as samples nor as failures (the statistics of
         the rows without them are unchanged)."""
@@ -273,16 +298,18 @@ class TestMovedCampaign:
 class TestInterrupt:
     @pytest.mark.slow
     def test_sigint_keeps_rows_exits_130_on_one_line_and_resumes(self, study, cache, tmp_path):
-        # enough samples that the run is still going when the signal lands: with 12, a fresh
-        # machine once finished them all between the poll that saw two rows and the signal
-        n = 60
+        n = 12
         whole = run_campaign(study, n, tmp_path / "whole", seed=SEED, workers=1, cache_dir=cache)
         out = tmp_path / "mc"
         env = dict(os.environ, WORKBENCH_CACHE=str(cache))
         proc = subprocess.Popen([sys.executable, "-m", "workbench.cli", "montecarlo", str(study), "--samples", str(n),
                                  "--seed", str(SEED), "--workers", "1", "--quiet", "-o", str(out),
                                  "--samples-per-task", "1"],  # one task per sample: interrupted between them
-                                env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                # a test run from a background job inherits SIGINT ignored, and
+                                # Python then installs no KeyboardInterrupt handler: a user's
+                                # terminal delivers it, so the child gets the default disposition
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         results = out / "samples.csv"
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and not (results.exists() and len(results.read_text().splitlines()) >= 3):

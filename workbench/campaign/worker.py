@@ -196,12 +196,29 @@ def run_rows(study: Study, loops: dict, seed: int, sample_ids: Sequence[int], na
                     )
                     rows[sid, name] = sample_row(sample, name, compute_metrics(res, window_start=window))
                 except INFRASTRUCTURE_ERRORS as exc:
+                    _raise_if_interrupted(exc)
                     rows[sid, name] = infrastructure_row(sid, name, _cause(exc))
                 except (WorkbenchError, np.linalg.LinAlgError, FloatingPointError) as exc:
                     rows[sid, name] = failed_row(sid, name, f"{type(exc).__name__}: {exc}")
                 except Exception as exc:  # not a result whatever it is: the run could not be made
+                    _raise_if_interrupted(exc)
                     rows[sid, name] = infrastructure_row(sid, name, _cause(exc))
     return [rows[sid, n] for sid in sample_ids for n in names]
+
+
+def _raise_if_interrupted(exc: BaseException) -> None:
+    """Raise KeyboardInterrupt when ``exc`` comes of one: a Ctrl-C that lands inside a C
+    extension's call (CasADi's ``DM.__array__``, say) reaches Python as a SystemError
+    ("returned a result with an exception set") whose cause is the KeyboardInterrupt. It is
+    the user's interrupt, not a run that could not be made: the campaign stops and keeps its
+    rows (exit 130), it does not write a failed row and go on."""
+    seen = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            raise KeyboardInterrupt from exc
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
 
 
 #: The key under which a loop's builds remember that its lane rollout cannot be made in this
@@ -221,12 +238,14 @@ def _lane_results(members: list, name: str, cache_dir: str | None) -> list | Non
     try:
         loop_lanes(loop, cache_dir=cache_dir)
     except Exception as exc:  # noqa: BLE001 - no lanes for this loop here (no compiler, an operation not written)
+        _raise_if_interrupted(exc)
         built[NO_LANES] = _cause(exc)
         return None
     try:
         return run_lanes(loop, [m[2] for m in members], plants=[m[1] for m in members], loops=[m[3] for m in members],
                          cache_dir=cache_dir, keep_controller_state=False, design_name=name)
-    except Exception:  # noqa: BLE001 - the runs one by one report their own errors
+    except Exception as exc:  # noqa: BLE001 - the runs one by one report their own errors
+        _raise_if_interrupted(exc)
         return None
 
 
