@@ -471,9 +471,8 @@ def run_lanes(
     Raises
     ------
     SimulationError
-        What :meth:`~workbench.simulation.ClosedLoop.run` raises; runs of another reference
-        or horizon; a loop that does not share ``loop``'s builds; a step the lane generator
-        does not write (then use :meth:`~workbench.simulation.ClosedLoop.run`).
+        What :meth:`~workbench.simulation.ClosedLoop.run` raises; runs of another reference or horizon; a
+        loop not sharing ``loop``'s builds; a step the lane generator does not write (use ``run``).
     CodegenError
         The lane rollout could not be built.
     """
@@ -495,8 +494,7 @@ def run_lanes(
         group = range(start, min(n, start + lanes.lanes))
         t_prep = time.perf_counter()
         inputs = [loops[j]._inputs(scenarios[j], plants[j], gains[j]) for j in group]
-        if start == 0:
-            first = inputs[0]  # every group flies the first run's reference and horizon
+        first = inputs[0] if start == 0 else first  # every group flies the first run's reference and horizon
         refs = first[3]
         if any(inp[1] != first[1] or not np.array_equal(inp[3], refs) for inp in inputs):
             raise SimulationError("run_lanes: every run must fly the same reference over the same horizon")
