@@ -230,16 +230,19 @@ def perturbed_spectral_radius(phases, gains=None, delay: int = 0) -> float:
     d = int(delay)
     P = len(phases)
 
+    # without delay, a = G (C z + D a), i.e. a = (I - G D)^-1 G C z: the 4 x 4 factor of each
+    # phase once per call, not once per product of the eigensolver
+    close = None if d else [np.linalg.solve(np.eye(m) - G[:, None] * D, np.diag(G)) for _, _, _, D in phases]
+
     def step(v, k):
         A, B, C, D = phases[k]
-        z, line = v[:n], v[n:].reshape(d, m) if d else None
+        z = v[:n]
         if d:
+            line = v[n:].reshape(d, m)
             a = G * line[-1]
             u = C @ z + D @ a
             return np.concatenate([A @ z + B @ a, u, line[:-1].ravel()])
-        # a = G (C z + D a)  ->  (I - G D) a = G C z
-        a = np.linalg.solve(np.eye(m) - G[:, None] * D, G * (C @ z))
-        return A @ z + B @ a
+        return A @ z + B @ (close[k] @ (C @ z))
 
     def monodromy(v):
         for k in range(P):
